@@ -1,0 +1,24 @@
+//! octosim: a software-in-the-loop simulator of the Falcon V5 coaxial octoquad (an X8), after
+//! Giernacki et al., "Mathematical Modeling of the Coaxial Quadrotor Dynamics for Its Attitude and
+//! Altitude Control", Energies 14(5):1232, 2021. Contracts: `SPEC.md` (shared with the team).
+//!
+//! # Layout
+//! - [`math`]: vector, matrix and quaternion aliases; frame helpers.
+//! - [`airframe`]: the airframe file format, its validation and the rotor geometry.
+//! - [`physics`]: PURE model of the paper with switchable effects, RK4, ground contact, sensors.
+//! - [`flightlog`]: the SPEC §6 flight-log CSV, written and read with line/column errors.
+//! - [`replay`]: open-loop physics from logged rotor-speed commands (`octosim replay`).
+//! - [`bench`]: throughput figures of the physics step (`octosim bench`).
+//! - [`cli`]: command-line arguments, turned into validated configs.
+
+pub mod airframe;
+pub mod bench;
+pub mod cli;
+pub mod flightlog;
+pub mod math;
+pub mod physics;
+pub mod replay;
+pub mod scenario;
+pub mod sysid;
+pub mod tune;
+pub mod vehicle;

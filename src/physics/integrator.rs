@@ -1,0 +1,169 @@
+//! The fixed-step RK4 integrator with motor lag and ground contact (SPEC §3).
+
+use super::model::{Model, MAX_ROTORS};
+use super::state::{Inputs, State};
+use crate::math::{Quat, Vec3};
+use nalgebra::{Quaternion, Vector4};
+
+/// Why a step could not be taken. The state is never advanced past a bad input or a divergence.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    #[error("rotor {rotor} command {value} rad/s is not a finite, non-negative speed")]
+    BadRotorCommand { rotor: usize, value: f64 },
+    #[error("battery voltage {0} V is not finite and positive")]
+    BadVoltage(f64),
+    #[error("time step {0} s is not finite and positive")]
+    BadTimeStep(f64),
+    #[error("the simulation diverged at t = {t_s:.4} s: {quantity} is not finite")]
+    Diverged { t_s: f64, quantity: &'static str },
+}
+
+/// Time derivative of the continuous part of the state.
+#[derive(Debug, Clone, Copy)]
+struct Derivative {
+    p_dot_n: Vec3,
+    v_dot_b: Vec3,
+    q_dot: Vector4<f64>,
+    w_dot_b: Vec3,
+    rotor_dot: [f64; MAX_ROTORS],
+}
+
+fn derivative(model: &Model, state: &State, inputs: &Inputs) -> Derivative {
+    let terms = model.terms(state, &state.rotor_speed_radps, inputs.vbat_v);
+    let w = state.w_b_radps;
+    // q̇ = ½·q ⊗ [0, ω]
+    let q_dot = (state.q_nb.quaternion() * Quaternion::new(0.0, w.x, w.y, w.z)).coords * 0.5;
+    let mut rotor_dot = [0.0; MAX_ROTORS];
+    if model.effects.motor_lag {
+        for (i, dot) in rotor_dot.iter_mut().enumerate().take(model.rotor_count) {
+            *dot = model.rotor_acceleration(state.rotor_speed_radps[i], inputs.rotor_cmd_radps[i]);
+        }
+    }
+    Derivative {
+        p_dot_n: state.q_nb.transform_vector(&state.v_b_mps),
+        v_dot_b: model.linear_acceleration(state, &terms),
+        q_dot,
+        w_dot_b: model.angular_acceleration(state, &terms),
+        rotor_dot,
+    }
+}
+
+/// `state + h·d`, the quaternion left unnormalised until the end of the step.
+fn advanced(state: &State, d: &Derivative, h: f64) -> State {
+    let mut next = *state;
+    next.p_n_m += d.p_dot_n * h;
+    next.v_b_mps += d.v_dot_b * h;
+    next.q_nb = Quat::new_unchecked(Quaternion::from(state.q_nb.coords + d.q_dot * h));
+    next.w_b_radps += d.w_dot_b * h;
+    for (speed, dot) in next.rotor_speed_radps.iter_mut().zip(d.rotor_dot.iter()) {
+        *speed += dot * h;
+    }
+    next
+}
+
+fn check_inputs(model: &Model, inputs: &Inputs, dt_s: f64) -> Result<(), StepError> {
+    if !(dt_s.is_finite() && dt_s > 0.0) {
+        return Err(StepError::BadTimeStep(dt_s));
+    }
+    if !(inputs.vbat_v.is_finite() && inputs.vbat_v > 0.0) {
+        return Err(StepError::BadVoltage(inputs.vbat_v));
+    }
+    for (i, &cmd) in inputs.rotor_cmd_radps.iter().enumerate().take(model.rotor_count) {
+        if !(cmd.is_finite() && cmd >= 0.0) {
+            return Err(StepError::BadRotorCommand { rotor: i + 1, value: cmd });
+        }
+    }
+    Ok(())
+}
+
+fn first_non_finite(state: &State) -> Option<&'static str> {
+    let vec_ok = |v: &Vec3| v.iter().all(|c| c.is_finite());
+    if !vec_ok(&state.p_n_m) {
+        Some("position")
+    } else if !vec_ok(&state.v_b_mps) {
+        Some("velocity")
+    } else if !state.q_nb.coords.iter().all(|c| c.is_finite()) {
+        Some("attitude")
+    } else if !vec_ok(&state.w_b_radps) {
+        Some("angular rate")
+    } else if !state.rotor_speed_radps.iter().all(|w| w.is_finite()) {
+        Some("rotor speed")
+    } else {
+        None
+    }
+}
+
+/// Whether the rotors, at the state's speeds, lift the vehicle off its gear: the non-gravitational
+/// force along earth-up exceeds the weight.
+fn lifts_off(model: &Model, state: &State, inputs: &Inputs) -> bool {
+    let force_b = model.terms(state, &state.rotor_speed_radps, inputs.vbat_v).force_b();
+    let up_n = -state.q_nb.transform_vector(&force_b).z;
+    up_n > model.mass_kg * model.gravity_mps2
+}
+
+/// Advances `state` by `dt_s` with fixed-step RK4 (SPEC §3). Pure and deterministic.
+///
+/// Ground contact is a constraint: resting on the gear, the body holds still (level, at
+/// `z = −h_gear`) until the rotors lift it; a body that reaches the gear height while descending
+/// stops there (no penetration, no bounce) and is landed.
+pub fn step(model: &Model, state: &State, inputs: &Inputs, dt_s: f64) -> Result<State, StepError> {
+    check_inputs(model, inputs, dt_s)?;
+    let mut s0 = *state;
+    if !model.effects.motor_lag {
+        for i in 0..model.rotor_count {
+            s0.rotor_speed_radps[i] = model.clamp_rotor_speed(inputs.rotor_cmd_radps[i]);
+        }
+    }
+
+    let mut next = if s0.on_ground && !lifts_off(model, &s0, inputs) {
+        // Only the motors move while the vehicle rests on the ground.
+        let mut rest = s0;
+        if model.effects.motor_lag {
+            for i in 0..model.rotor_count {
+                let target = model.clamp_rotor_speed(inputs.rotor_cmd_radps[i]);
+                let alpha = 1.0 - (-dt_s / model.motor_time_constant_s).exp();
+                rest.rotor_speed_radps[i] += (target - rest.rotor_speed_radps[i]) * alpha;
+            }
+        }
+        rest
+    } else {
+        s0.on_ground = false;
+        let k1 = derivative(model, &s0, inputs);
+        let k2 = derivative(model, &advanced(&s0, &k1, 0.5 * dt_s), inputs);
+        let k3 = derivative(model, &advanced(&s0, &k2, 0.5 * dt_s), inputs);
+        let k4 = derivative(model, &advanced(&s0, &k3, dt_s), inputs);
+        let sum = Derivative {
+            p_dot_n: k1.p_dot_n + 2.0 * (k2.p_dot_n + k3.p_dot_n) + k4.p_dot_n,
+            v_dot_b: k1.v_dot_b + 2.0 * (k2.v_dot_b + k3.v_dot_b) + k4.v_dot_b,
+            q_dot: k1.q_dot + 2.0 * (k2.q_dot + k3.q_dot) + k4.q_dot,
+            w_dot_b: k1.w_dot_b + 2.0 * (k2.w_dot_b + k3.w_dot_b) + k4.w_dot_b,
+            rotor_dot: std::array::from_fn(|i| {
+                k1.rotor_dot[i] + 2.0 * (k2.rotor_dot[i] + k3.rotor_dot[i]) + k4.rotor_dot[i]
+            }),
+        };
+        let mut next = advanced(&s0, &sum, dt_s / 6.0);
+        next.q_nb = Quat::new_normalize(next.q_nb.into_inner());
+        for i in 0..model.rotor_count {
+            next.rotor_speed_radps[i] = model.clamp_rotor_speed(next.rotor_speed_radps[i]);
+        }
+        if next.p_n_m.z >= -model.gear_height_m {
+            touch_down(model, &mut next);
+        }
+        next
+    };
+    next.t_s = state.t_s + dt_s;
+    match first_non_finite(&next) {
+        Some(quantity) => Err(StepError::Diverged { t_s: next.t_s, quantity }),
+        None => Ok(next),
+    }
+}
+
+/// Puts the body on its gear: at the gear height, level with its yaw kept, at rest.
+fn touch_down(model: &Model, state: &mut State) {
+    let yaw = state.q_nb.euler_angles().2;
+    state.p_n_m.z = -model.gear_height_m;
+    state.q_nb = Quat::from_euler_angles(0.0, 0.0, yaw);
+    state.v_b_mps = Vec3::zeros();
+    state.w_b_radps = Vec3::zeros();
+    state.on_ground = true;
+}

@@ -1,0 +1,307 @@
+//! The vehicle model: parameters (the validated domain type built from an airframe file) and the
+//! forces and torques of SPEC §3, term by term.
+//!
+//! Every term keeps the paper's name and equation number; signs are the consistent NED/FRD form of
+//! SPEC §3. Where that form departs from the printed paper, the comment says why and a test in
+//! `physics::tests` shows it.
+
+use super::effects::Effects;
+use super::state::{Inputs, State};
+use crate::math::{signed_square, Mat3, Vec3};
+
+/// The most rotors one vehicle may have (fixed-size arrays keep the step allocation-free).
+pub const MAX_ROTORS: usize = 12;
+
+/// One propulsion unit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rotor {
+    /// Hub position in the body frame, m (paper eq. 22).
+    pub p_b_m: Vec3,
+    /// Spin: +1 clockwise seen from above (spin vector along +z_b), −1 counter-clockwise.
+    pub spin: f64,
+    /// Thrust coefficient b_i, N·s² (eq. 20).
+    pub thrust_coefficient: f64,
+    /// Reaction-torque coefficient d_i, N·m·s² (eq. 23).
+    pub torque_coefficient: f64,
+    /// True for the lower rotor of a coaxial pair (in the upper rotor's wake).
+    pub lower: bool,
+}
+
+/// Blade-flapping lumped parameters (eq. 32-33), dimensionless.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Flapping {
+    pub a_1c: f64,
+    pub a_1s: f64,
+    pub b_1: f64,
+    pub b_2: f64,
+}
+
+/// Everything the physics needs to know about one vehicle. Built by `airframe::Airframe::model`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Model {
+    pub mass_kg: f64,
+    pub inertia_kgm2: Mat3,
+    pub inertia_inv: Mat3,
+    /// CG height above ground when resting on the landing gear, m.
+    pub gear_height_m: f64,
+    pub rotor_count: usize,
+    pub rotors: [Rotor; MAX_ROTORS],
+    /// Motor + propeller inertia I_r, kg·m² (eq. 27).
+    pub rotor_inertia_kgm2: f64,
+    pub rotor_radius_m: f64,
+    pub rotor_min_radps: f64,
+    pub rotor_max_radps: f64,
+    /// Motor time constant τ_m, s.
+    pub motor_time_constant_s: f64,
+    /// b_w, N·m·s² (eq. 30).
+    pub angular_friction: Vec3,
+    /// b_v, N·s²/m² (eq. 48).
+    pub linear_friction: Vec3,
+    pub flapping: Flapping,
+    /// K_I, K_T1, K_P, N·s/m per rotor (eq. 34, 35, 37); K_T2 for the fast form (eq. 36).
+    pub k_rotor_drag: f64,
+    pub k_translational_1: f64,
+    pub k_translational_2: f64,
+    pub k_profile_drag: f64,
+    pub gravity_mps2: f64,
+    pub air_density_kgpm3: f64,
+    /// Lower-rotor thrust factor κ (`coaxial_interference`).
+    pub coaxial_kappa: f64,
+    /// Earth-frame air velocity (where the air moves toward), m/s (`wind`).
+    pub wind_n_mps: Vec3,
+    /// Thrust sensitivity to battery voltage k_v, 1/V, and its reference V_ref, V (`battery_sag`).
+    pub battery_k_v: f64,
+    pub battery_v_ref: f64,
+    pub effects: Effects,
+}
+
+/// The force (body frame, N) and torque (body frame, N·m) of every term of SPEC §3, as they act on
+/// the body. Summing them gives the right-hand sides of eq. 41 and 49; a switched-off effect is zero.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Terms {
+    /// Σ f_i (eq. 42-43).
+    pub thrust_f_b: Vec3,
+    /// Σ p_i × f_i (eq. 21).
+    pub thrust_tau_b: Vec3,
+    /// [0, 0, τ_z] (eq. 23).
+    pub reaction_tau_b: Vec3,
+    /// −ω × L_r (eq. 25-29, as it acts on the body).
+    pub gyroscopic_tau_b: Vec3,
+    /// −b_w ∘ ω ∘ |ω| (eq. 30).
+    pub angular_friction_tau_b: Vec3,
+    /// −b_v ∘ v ∘ |v| (eq. 48).
+    pub linear_friction_f_b: Vec3,
+    /// −Σ δ_i and −Σ p_i × δ_i (eq. 31-33, 38-39).
+    pub flapping_f_b: Vec3,
+    pub flapping_tau_b: Vec3,
+    /// −Σ K_I·v_p and its moments (eq. 34, 39).
+    pub rotor_drag_f_b: Vec3,
+    pub rotor_drag_tau_b: Vec3,
+    /// −Σ D_T and its moments (eq. 35-36, 39).
+    pub translational_drag_f_b: Vec3,
+    pub translational_drag_tau_b: Vec3,
+    /// −Σ K_P·v_p and its moments (eq. 37, 39).
+    pub profile_drag_f_b: Vec3,
+    pub profile_drag_tau_b: Vec3,
+}
+
+impl Terms {
+    /// The non-gravitational force on the body, N (what an accelerometer feels, times m).
+    pub fn force_b(&self) -> Vec3 {
+        self.thrust_f_b
+            + self.linear_friction_f_b
+            + self.flapping_f_b
+            + self.rotor_drag_f_b
+            + self.translational_drag_f_b
+            + self.profile_drag_f_b
+    }
+
+    /// The external torque on the body, N·m (eq. 41 without the −ω × Iω term).
+    pub fn torque_b(&self) -> Vec3 {
+        self.thrust_tau_b
+            + self.reaction_tau_b
+            + self.gyroscopic_tau_b
+            + self.angular_friction_tau_b
+            + self.flapping_tau_b
+            + self.rotor_drag_tau_b
+            + self.translational_drag_tau_b
+            + self.profile_drag_tau_b
+    }
+}
+
+impl Model {
+    /// The rotors in use.
+    pub fn rotors(&self) -> &[Rotor] {
+        &self.rotors[..self.rotor_count]
+    }
+
+    /// Σ b_i, N·s².
+    pub fn total_thrust_coefficient(&self) -> f64 {
+        self.rotors().iter().map(|r| r.thrust_coefficient).sum()
+    }
+
+    /// The common rotor speed that balances gravity in level flight, ideal rotors, rad/s.
+    pub fn hover_speed_radps(&self) -> f64 {
+        (self.mass_kg * self.gravity_mps2 / self.total_thrust_coefficient()).sqrt()
+    }
+
+    /// The factor on rotor i's thrust from the beyond-paper effects (ground effect, coaxial
+    /// interference, battery sag), given the rotor's height above ground.
+    pub fn thrust_factor(&self, rotor: &Rotor, rotor_height_m: f64, vbat_v: f64) -> f64 {
+        let mut factor = 1.0;
+        if self.effects.ground_effect {
+            factor *= ground_effect_factor(self.rotor_radius_m, rotor_height_m);
+        }
+        if self.effects.coaxial_interference && rotor.lower {
+            factor *= self.coaxial_kappa;
+        }
+        if self.effects.battery_sag {
+            factor *= 1.0 + self.battery_k_v * (vbat_v - self.battery_v_ref);
+        }
+        factor
+    }
+
+    /// The body-frame air-relative velocity: `v_b − R_e^b·w_n` with wind on, else `v_b`.
+    pub fn air_velocity_b(&self, state: &State) -> Vec3 {
+        if self.effects.wind {
+            state.v_b_mps - state.q_nb.inverse_transform_vector(&self.wind_n_mps)
+        } else {
+            state.v_b_mps
+        }
+    }
+
+    /// Every force and torque term at `state` with the rotors at `rotor_speed_radps` (SPEC §3).
+    pub fn terms(&self, state: &State, rotor_speed_radps: &[f64; MAX_ROTORS], vbat_v: f64) -> Terms {
+        let e = &self.effects;
+        let w = state.w_b_radps;
+        let v_air = self.air_velocity_b(state);
+        // v_p: horizontal body-frame velocity, the CG's for every rotor as the paper writes it.
+        let v_p = Vec3::new(v_air.x, v_air.y, 0.0);
+        let f = &self.flapping;
+        let inv_r = 1.0 / self.rotor_radius_m;
+        // B_flap (eq. 33), not mirrored with spin.
+        let b_flap_w = Vec3::new(-f.b_2 * w.x + f.b_1 * w.y, f.b_1 * w.x - f.b_2 * w.y, 0.0);
+        let needs_height = e.ground_effect;
+        let mut terms = Terms::default();
+        let mut spin_sum_radps = 0.0;
+
+        for (rotor, &speed) in self.rotors().iter().zip(rotor_speed_radps.iter()) {
+            let height_m = if needs_height {
+                -(state.p_n_m.z + state.q_nb.transform_vector(&rotor.p_b_m).z)
+            } else {
+                f64::INFINITY
+            };
+            let factor = self.thrust_factor(rotor, height_m, vbat_v);
+            // T_i / ω_i computed as b_i·ω_i so that a stopped rotor gives 0 (SPEC §3).
+            let thrust_per_speed = rotor.thrust_coefficient * speed * factor;
+            let thrust_n = thrust_per_speed * speed;
+            let f_i = Vec3::new(0.0, 0.0, -thrust_n);
+            terms.thrust_f_b += f_i;
+            terms.thrust_tau_b += rotor.p_b_m.cross(&f_i);
+            // eq. 23, consistent form: counter-clockwise rotors (s = −1) push +z.
+            terms.reaction_tau_b.z -= rotor.spin * rotor.torque_coefficient * speed * speed;
+            spin_sum_radps += rotor.spin * speed;
+
+            if e.blade_flapping {
+                // Force on the body: (T_i/ω_i)·(A_flap,i·v_p + B_flap·ω); A_flap mirrored with spin.
+                let a_v = Vec3::new(
+                    inv_r * (-f.a_1c * v_p.x + rotor.spin * f.a_1s * v_p.y),
+                    inv_r * (-rotor.spin * f.a_1s * v_p.x - f.a_1c * v_p.y),
+                    0.0,
+                );
+                let force = thrust_per_speed * (a_v + b_flap_w);
+                terms.flapping_f_b += force;
+                terms.flapping_tau_b += rotor.p_b_m.cross(&force);
+            }
+            if e.rotor_drag {
+                let force = -self.k_rotor_drag * v_p;
+                terms.rotor_drag_f_b += force;
+                terms.rotor_drag_tau_b += rotor.p_b_m.cross(&force);
+            }
+            if e.translational_drag {
+                let k = if self.k_translational_2 != 0.0 {
+                    // eq. 36: fast form with the induced velocity v_i = √(T_i / (2ρπr²)).
+                    let disc = 2.0 * self.air_density_kgpm3 * std::f64::consts::PI * self.rotor_radius_m.powi(2);
+                    let v_induced = (thrust_n.max(0.0) / disc).sqrt();
+                    self.k_translational_2 * (-v_air.z + v_induced).powi(4)
+                } else {
+                    self.k_translational_1
+                };
+                let force = -k * v_p;
+                terms.translational_drag_f_b += force;
+                terms.translational_drag_tau_b += rotor.p_b_m.cross(&force);
+            }
+            if e.profile_drag {
+                let force = -self.k_profile_drag * v_p;
+                terms.profile_drag_f_b += force;
+                terms.profile_drag_tau_b += rotor.p_b_m.cross(&force);
+            }
+        }
+
+        if e.gyroscopic {
+            // eq. 25-29: L_r = I_r·[0, 0, Σ s_i ω_i]; the body feels −ω × L_r.
+            let l_r = Vec3::new(0.0, 0.0, self.rotor_inertia_kgm2 * spin_sum_radps);
+            terms.gyroscopic_tau_b = -w.cross(&l_r);
+        }
+        if e.angular_friction {
+            terms.angular_friction_tau_b = -self.angular_friction.component_mul(&signed_square(&w));
+        }
+        if e.linear_friction {
+            terms.linear_friction_f_b = -self.linear_friction.component_mul(&signed_square(&v_air));
+        }
+        terms
+    }
+
+    /// Angular acceleration (eq. 41): `ω̇ = I⁻¹(τ − ω × Iω − τ_gyro − τ_d − τ_t)`.
+    pub fn angular_acceleration(&self, state: &State, terms: &Terms) -> Vec3 {
+        let w = state.w_b_radps;
+        self.inertia_inv * (terms.torque_b() - w.cross(&(self.inertia_kgm2 * w)))
+    }
+
+    /// Body-frame linear acceleration `v̇` (eq. 49, consistent form):
+    /// `(f + R_e^b·[0,0,m·g] − f_d − f_t)/m − ω × v`.
+    ///
+    /// The paper prints the transport term as `+2mω×v`. For a body's own velocity expressed in its
+    /// own rotating frame the exact term is `−ω × v`: `v_n = R_b^e·v_b` gives
+    /// `v̇_n = R_b^e(v̇_b + ω × v_b)`, so with no force `v̇_b = −ω × v_b`. The factor 2 belongs to a
+    /// point moving relative to a rotating frame, not to the frame's own origin
+    /// (test `transport_term_keeps_earth_velocity`).
+    pub fn linear_acceleration(&self, state: &State, terms: &Terms) -> Vec3 {
+        let gravity_b = state.q_nb.inverse_transform_vector(&Vec3::new(0.0, 0.0, self.gravity_mps2));
+        let mut v_dot = terms.force_b() / self.mass_kg + gravity_b;
+        if self.effects.coriolis {
+            v_dot -= state.w_b_radps.cross(&state.v_b_mps);
+        }
+        v_dot
+    }
+
+    /// The rotor speed a command leads to, within `[ω_min, ω_max]`.
+    pub fn clamp_rotor_speed(&self, speed_radps: f64) -> f64 {
+        speed_radps.clamp(self.rotor_min_radps, self.rotor_max_radps)
+    }
+
+    /// Rotor speed derivative (first-order lag toward the clamped command).
+    pub fn rotor_acceleration(&self, speed_radps: f64, command_radps: f64) -> f64 {
+        (self.clamp_rotor_speed(command_radps) - speed_radps) / self.motor_time_constant_s
+    }
+
+    /// The accelerometer's specific force in the body frame, m/s²: (non-gravitational force)/m.
+    pub fn specific_force_b(&self, state: &State, inputs: &Inputs) -> Vec3 {
+        if state.on_ground {
+            // The ground's normal force cancels gravity.
+            return -state.q_nb.inverse_transform_vector(&Vec3::new(0.0, 0.0, self.gravity_mps2));
+        }
+        self.terms(state, &state.rotor_speed_radps, inputs.vbat_v).force_b() / self.mass_kg
+    }
+}
+
+/// Ground-effect thrust gain `min(1/(1 − (r/(4·z_r))²), 1.5)`, 1.5 where undefined (z_r ≤ r/4)
+/// (Cheeseman & Bennett 1955; SPEC §3).
+pub fn ground_effect_factor(rotor_radius_m: f64, rotor_height_m: f64) -> f64 {
+    const CAP: f64 = 1.5;
+    if rotor_height_m <= rotor_radius_m / 4.0 {
+        return CAP;
+    }
+    let ratio = rotor_radius_m / (4.0 * rotor_height_m);
+    (1.0 / (1.0 - ratio * ratio)).min(CAP)
+}

@@ -1,0 +1,80 @@
+//! The vehicle's state and the inputs that drive it.
+
+use super::model::MAX_ROTORS;
+use crate::math::{Quat, Vec3};
+
+/// The full physical state. Position and attitude in the earth frame (NED), velocities in the body
+/// frame (FRD), as the paper's equations are written.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct State {
+    /// Simulated time, s.
+    pub t_s: f64,
+    /// CG position, NED, m (above ground: z < 0).
+    pub p_n_m: Vec3,
+    /// CG velocity in the body frame, m/s.
+    pub v_b_mps: Vec3,
+    /// Attitude: rotates body vectors into NED.
+    pub q_nb: Quat,
+    /// Body angular rate (p, q, r), rad/s.
+    pub w_b_radps: Vec3,
+    /// Actual (lagged) rotor speeds, rad/s; entries past the rotor count are zero.
+    pub rotor_speed_radps: [f64; MAX_ROTORS],
+    /// Resting on the landing gear (the contact constraint holds the body).
+    pub on_ground: bool,
+}
+
+impl State {
+    /// At rest and level at `p_n_m`, yaw `yaw_rad`, rotors stopped; on the ground when `p_n_m.z`
+    /// is at the gear height (`z = −h_gear`) or below.
+    pub fn at_rest(p_n_m: Vec3, yaw_rad: f64, gear_height_m: f64) -> Self {
+        let on_ground = p_n_m.z >= -gear_height_m;
+        let p_n_m = if on_ground { Vec3::new(p_n_m.x, p_n_m.y, -gear_height_m) } else { p_n_m };
+        State {
+            t_s: 0.0,
+            p_n_m,
+            v_b_mps: Vec3::zeros(),
+            q_nb: Quat::from_euler_angles(0.0, 0.0, yaw_rad),
+            w_b_radps: Vec3::zeros(),
+            rotor_speed_radps: [0.0; MAX_ROTORS],
+            on_ground,
+        }
+    }
+
+    /// Velocity in the earth frame (NED), m/s.
+    pub fn v_n_mps(&self) -> Vec3 {
+        self.q_nb.transform_vector(&self.v_b_mps)
+    }
+
+    /// True when every number in the state is finite.
+    pub fn is_finite(&self) -> bool {
+        self.t_s.is_finite()
+            && crate::math::all_finite(&self.p_n_m)
+            && crate::math::all_finite(&self.v_b_mps)
+            && self.q_nb.coords.iter().all(|c| c.is_finite())
+            && crate::math::all_finite(&self.w_b_radps)
+            && self.rotor_speed_radps.iter().all(|w| w.is_finite())
+    }
+}
+
+/// What drives the vehicle for one step; held constant over the step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Inputs {
+    /// Rotor speed commands, rad/s (clamped to `[ω_min, ω_max]` by the motor model).
+    pub rotor_cmd_radps: [f64; MAX_ROTORS],
+    /// Battery voltage, V (used by `battery_sag`).
+    pub vbat_v: f64,
+}
+
+impl Inputs {
+    /// Commands for the first `speeds.len()` rotors, battery at `vbat_v`.
+    pub fn from_speeds(speeds_radps: &[f64], vbat_v: f64) -> Self {
+        let mut rotor_cmd_radps = [0.0; MAX_ROTORS];
+        rotor_cmd_radps[..speeds_radps.len()].copy_from_slice(speeds_radps);
+        Inputs { rotor_cmd_radps, vbat_v }
+    }
+
+    /// Every rotor of `count` at `speed_radps`.
+    pub fn uniform(count: usize, speed_radps: f64, vbat_v: f64) -> Self {
+        Self::from_speeds(&vec![speed_radps; count], vbat_v)
+    }
+}
