@@ -1,0 +1,5 @@
+//! The one integration-test binary: the CLI driven through the real `octosim` binary, and the real
+//! MAVLink clients (pymavlink, MAVSDK, MAVProxy) driving it over loopback.
+
+mod cli;
+mod common;
