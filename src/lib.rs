@@ -10,11 +10,16 @@
 //! - [`replay`]: open-loop physics from logged rotor-speed commands (`octosim replay`).
 //! - [`bench`]: throughput figures of the physics step (`octosim bench`).
 //! - [`cli`]: command-line arguments, turned into validated configs.
+//! - [`link`]: MAVLink: the pure codec (snapshot -> messages, message -> request), framing and
+//!   signing, UDP sockets with their peer tables.
+//! - [`vehicle`]: the SITL vehicle: PX4-like commander (modes, arming, failsafes, missions),
+//!   parameters, and the runner wiring clock, physics, autopilot and links.
 
 pub mod airframe;
 pub mod bench;
 pub mod cli;
 pub mod flightlog;
+pub mod link;
 pub mod math;
 pub mod physics;
 pub mod replay;

@@ -1,0 +1,169 @@
+//! The UDP side of a link: an owned tokio socket, its peer table, sequence counter, signing state,
+//! stream intervals and counters. The one place that touches sockets.
+//!
+//! A peer is an address that sent a frame that decoded (and, with signing, verified). Peers that
+//! fall silent for [`PEER_EXPIRY`] (wall clock: it is the OS-level conversation) are dropped; the
+//! fixed remote of a `udpout` link is always a peer.
+
+use super::wire::{self, Frame, Payload, Rejection, Sender, Signing};
+use super::LinkSpec;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use tokio::net::UdpSocket;
+
+/// How long a peer that sends nothing keeps receiving telemetry.
+pub const PEER_EXPIRY: Duration = Duration::from_secs(10);
+/// Most peers per link (a flood of source addresses cannot grow the table without bound).
+pub const MAX_PEERS: usize = 16;
+
+#[derive(Debug, Clone)]
+pub struct Peer {
+    pub addr: SocketAddr,
+    pub last_heard: Instant,
+    pub fixed: bool,
+}
+
+/// What happened to received datagrams, for the log and the tests.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counters {
+    pub datagrams: u64,
+    pub frames: u64,
+    /// Datagrams with no CRC-valid frame in them.
+    pub garbage: u64,
+    pub unsigned: u64,
+    pub bad_signature: u64,
+    pub replayed: u64,
+    pub sent: u64,
+    /// Sends the socket refused (full buffer, unreachable).
+    pub send_errors: u64,
+}
+
+/// A telemetry stream on this link: message id, interval in simulated seconds, next due time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stream {
+    pub message_id: u32,
+    pub interval_s: f64,
+    pub next_s: f64,
+}
+
+pub struct Link {
+    pub spec: LinkSpec,
+    pub socket: Arc<UdpSocket>,
+    pub peers: Vec<Peer>,
+    pub signing: Option<Signing>,
+    pub counters: Counters,
+    pub streams: Vec<Stream>,
+    sequence: u8,
+}
+
+impl Link {
+    /// Binds the link's socket.
+    pub async fn bind(spec: LinkSpec, signing_key: Option<[u8; 32]>, link_id: u8) -> std::io::Result<Link> {
+        let socket = UdpSocket::bind(spec.local()).await.map_err(|e| std::io::Error::new(e.kind(), format!("bind {}: {e}", spec.local())))?;
+        let peers = match &spec {
+            LinkSpec::UdpOut { remote, .. } => vec![Peer { addr: *remote, last_heard: Instant::now(), fixed: true }],
+            LinkSpec::UdpIn { .. } => Vec::new(),
+        };
+        Ok(Link {
+            spec,
+            socket: Arc::new(socket),
+            peers,
+            signing: signing_key.map(|k| Signing::new(k, link_id)),
+            counters: Counters::default(),
+            streams: Vec::new(),
+            sequence: 0,
+        })
+    }
+
+    /// The frames of one datagram that may steer the vehicle; registers the sender as a peer only
+    /// when at least one frame was accepted.
+    pub fn accept(&mut self, from: SocketAddr, datagram: &[u8], now_10us: u64) -> Vec<Frame> {
+        self.counters.datagrams += 1;
+        let frames = wire::frames_in_datagram(datagram);
+        if frames.is_empty() {
+            self.counters.garbage += 1;
+            return frames;
+        }
+        let mut accepted = Vec::with_capacity(frames.len());
+        for frame in frames {
+            if let Some(signing) = self.signing.as_mut() {
+                match signing.verify(&frame, now_10us) {
+                    Ok(()) => {}
+                    Err(Rejection::Unsigned) => {
+                        self.counters.unsigned += 1;
+                        continue;
+                    }
+                    Err(Rejection::BadSignature) => {
+                        self.counters.bad_signature += 1;
+                        continue;
+                    }
+                    Err(Rejection::Replayed) => {
+                        self.counters.replayed += 1;
+                        continue;
+                    }
+                }
+            }
+            self.counters.frames += 1;
+            accepted.push(frame);
+        }
+        if !accepted.is_empty() {
+            self.touch_peer(from);
+        }
+        accepted
+    }
+
+    fn touch_peer(&mut self, addr: SocketAddr) {
+        let now = Instant::now();
+        if let Some(peer) = self.peers.iter_mut().find(|p| p.addr == addr) {
+            peer.last_heard = now;
+            return;
+        }
+        self.peers.retain(|p| p.fixed || now.duration_since(p.last_heard) < PEER_EXPIRY);
+        if self.peers.len() >= MAX_PEERS {
+            // Replace the longest-silent non-fixed peer.
+            if let Some(i) = self.peers.iter().enumerate().filter(|(_, p)| !p.fixed).min_by_key(|(_, p)| p.last_heard).map(|(i, _)| i) {
+                self.peers.remove(i);
+            } else {
+                return;
+            }
+        }
+        self.peers.push(Peer { addr, last_heard: now, fixed: false });
+    }
+
+    /// Frames `payload` (signed when the link signs) and sends it to `addr`; returns the bytes.
+    pub fn send_to(&mut self, sender: Sender, payload: &Payload, addr: SocketAddr, now_10us: u64) -> Vec<u8> {
+        let bytes = self.frame(sender, payload, now_10us);
+        self.transmit(&bytes, addr);
+        bytes
+    }
+
+    /// Frames `payload` once and sends it to every live peer; returns the bytes.
+    pub fn broadcast(&mut self, sender: Sender, payload: &Payload, now_10us: u64) -> Vec<u8> {
+        let now = Instant::now();
+        self.peers.retain(|p| p.fixed || now.duration_since(p.last_heard) < PEER_EXPIRY);
+        let bytes = self.frame(sender, payload, now_10us);
+        for i in 0..self.peers.len() {
+            let addr = self.peers[i].addr;
+            self.transmit(&bytes, addr);
+        }
+        bytes
+    }
+
+    fn frame(&mut self, sender: Sender, payload: &Payload, now_10us: u64) -> Vec<u8> {
+        let seq = self.sequence;
+        self.sequence = self.sequence.wrapping_add(1);
+        wire::encode_v2(sender, seq, payload, self.signing.as_mut().map(|s| (s, now_10us)))
+    }
+
+    fn transmit(&mut self, bytes: &[u8], addr: SocketAddr) {
+        match self.socket.try_send_to(bytes, addr) {
+            Ok(_) => self.counters.sent += 1,
+            Err(_) => self.counters.send_errors += 1,
+        }
+    }
+
+    pub fn has_peers(&self) -> bool {
+        !self.peers.is_empty()
+    }
+}
