@@ -6,12 +6,14 @@
 //! - [`math`]: vector, matrix and quaternion aliases; frame helpers.
 //! - [`airframe`]: the airframe file format, its validation and the rotor geometry.
 //! - [`physics`]: PURE model of the paper with switchable effects, RK4, ground contact, sensors.
+//! - [`autopilot`]: PURE cascade of six PIDs (paper Figure 4) and rotor allocation for any layout.
 //! - [`flightlog`]: the SPEC §6 flight-log CSV, written and read with line/column errors.
 //! - [`replay`]: open-loop physics from logged rotor-speed commands (`octosim replay`).
 //! - [`bench`]: throughput figures of the physics step (`octosim bench`).
 //! - [`cli`]: command-line arguments, turned into validated configs.
 
 pub mod airframe;
+pub mod autopilot;
 pub mod bench;
 pub mod cli;
 pub mod flightlog;

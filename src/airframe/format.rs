@@ -17,6 +17,9 @@ pub struct Airframe {
     pub environment: Environment,
     pub beyond: Beyond,
     pub effects: Effects,
+    /// Gains and limits of the cascade autopilot (optional table; defaults when absent).
+    #[serde(default)]
+    pub autopilot: crate::autopilot::AutopilotConfig,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -319,6 +322,9 @@ impl Airframe {
             format!("must be finite, got {}", bey.battery_k_v),
         );
         positive(&mut out, "beyond", "battery_v_ref", bey.battery_v_ref);
+        for v in self.autopilot.violations() {
+            out.push(Violation { table: format!("autopilot.{}", v.table), key: v.key, message: v.message });
+        }
         out
     }
 

@@ -1,0 +1,298 @@
+//! Control allocation for any rotor layout: the pseudo-inverse of the thrust/torque effectiveness
+//! matrix built from the airframe geometry, with prioritised desaturation (thrust and roll/pitch
+//! before yaw).
+//!
+//! With `u_i = ω_i²` the squared rotor speeds, the demand `[T, τ_x, τ_y, τ_z]` (collective thrust
+//! upward, N; body torques, N·m) is linear in `u` (SPEC §3, paper eq. 20-23):
+//! `T = Σ b_i u_i`, `τ = Σ p_i × [0, 0, −b_i u_i] = Σ b_i u_i·[−y_i, x_i, 0]`,
+//! `τ_z = Σ −s_i d_i u_i`. So `B u = demand` with the 4×N effectiveness matrix `B`, and
+//! `u = B⁺ demand` is the least-squares (smallest-effort) solution.
+
+use super::pid::Block;
+use crate::math::Vec3;
+use crate::physics::{Model, MAX_ROTORS};
+use nalgebra::DMatrix;
+
+/// Collective thrust (upward along −z_b, N) and body torque (N·m).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Demand {
+    pub thrust_n: f64,
+    pub torque_b_nm: Vec3,
+}
+
+impl Demand {
+    fn to_array(self) -> [f64; 4] {
+        [self.thrust_n, self.torque_b_nm.x, self.torque_b_nm.y, self.torque_b_nm.z]
+    }
+}
+
+/// The rotor commands for one demand and how far the demand had to give way.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Allocation {
+    /// Rotor speed commands within `[ω_min, ω_max]`, rad/s; entries past the rotor count are zero.
+    pub rotor_speed_radps: [f64; MAX_ROTORS],
+    /// What the commands produce (`B u`).
+    pub achieved: Demand,
+    /// Fraction of the roll/pitch torque delivered, in [0, 1].
+    pub roll_pitch_scale: f64,
+    /// Fraction of the yaw torque delivered, in [0, 1].
+    pub yaw_scale: f64,
+    /// Set when the collective thrust had to move (to keep roll/pitch, or because it was out of
+    /// reach): the direction in which the thrust demand could not be met.
+    pub thrust_block: Block,
+}
+
+/// The allocation of one airframe.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Allocator {
+    rotor_count: usize,
+    /// Rows of `B`: thrust, τ_x, τ_y, τ_z; one column per rotor.
+    effectiveness: [[f64; MAX_ROTORS]; 4],
+    /// Columns of `B⁺`: the `u` per unit thrust, τ_x, τ_y, τ_z.
+    pseudo_inverse: [[f64; MAX_ROTORS]; 4],
+    u_min: f64,
+    u_max: f64,
+}
+
+/// Tolerance of the feasibility checks, in units of u = ω² (rad²/s²).
+const U_TOLERANCE: f64 = 1e-6;
+
+impl Allocator {
+    pub fn new(model: &Model) -> Self {
+        let rotors = model.rotors();
+        let n = rotors.len();
+        let mut effectiveness = [[0.0; MAX_ROTORS]; 4];
+        for (i, r) in rotors.iter().enumerate() {
+            let b = r.thrust_coefficient;
+            effectiveness[0][i] = b;
+            effectiveness[1][i] = -r.p_b_m.y * b;
+            effectiveness[2][i] = r.p_b_m.x * b;
+            effectiveness[3][i] = -r.spin * r.torque_coefficient;
+        }
+        let b = DMatrix::from_fn(4, n, |row, col| effectiveness[row][col]);
+        // The SVD-based pseudo-inverse; for a layout that cannot make some torque (e.g. a coaxial
+        // single arm), the corresponding column is the least-squares best effort.
+        let pinv = b.pseudo_inverse(1e-12).expect("the pseudo-inverse of a finite matrix exists");
+        let mut pseudo_inverse = [[0.0; MAX_ROTORS]; 4];
+        for (k, column) in pseudo_inverse.iter_mut().enumerate() {
+            for (i, value) in column.iter_mut().enumerate().take(n) {
+                *value = pinv[(i, k)];
+            }
+        }
+        Allocator {
+            rotor_count: n,
+            effectiveness,
+            pseudo_inverse,
+            u_min: model.rotor_min_radps.powi(2),
+            u_max: model.rotor_max_radps.powi(2),
+        }
+    }
+
+    pub fn rotor_count(&self) -> usize {
+        self.rotor_count
+    }
+
+    /// `B u` for squared speeds `u`.
+    pub fn effect_of_squared(&self, u: &[f64; MAX_ROTORS]) -> Demand {
+        let row = |k: usize| (0..self.rotor_count).map(|i| self.effectiveness[k][i] * u[i]).sum::<f64>();
+        Demand { thrust_n: row(0), torque_b_nm: Vec3::new(row(1), row(2), row(3)) }
+    }
+
+    /// What rotor speeds `speed_radps` produce.
+    pub fn effect(&self, speed_radps: &[f64; MAX_ROTORS]) -> Demand {
+        self.effect_of_squared(&std::array::from_fn(|i| speed_radps[i] * speed_radps[i]))
+    }
+
+    /// The collective thrust range `[lo, hi]` for which `t·T + a` stays within the rotor limits,
+    /// or `None` if no thrust does.
+    fn thrust_range(&self, a: &[f64; MAX_ROTORS]) -> Option<(f64, f64)> {
+        let t = &self.pseudo_inverse[0];
+        let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+        for i in 0..self.rotor_count {
+            let (lower, upper) = (self.u_min - a[i], self.u_max - a[i]);
+            if t[i].abs() < 1e-300 {
+                if lower > U_TOLERANCE || upper < -U_TOLERANCE {
+                    return None;
+                }
+            } else if t[i] > 0.0 {
+                lo = lo.max(lower / t[i]);
+                hi = hi.min(upper / t[i]);
+            } else {
+                lo = lo.max(upper / t[i]);
+                hi = hi.min(lower / t[i]);
+            }
+        }
+        (lo <= hi + U_TOLERANCE).then_some((lo, hi.max(lo)))
+    }
+
+    /// Rotor commands for `demand`. Feasible demands are met exactly. Otherwise roll/pitch torque
+    /// is kept whole while the collective thrust moves as little as needed; if no thrust allows
+    /// the whole roll/pitch torque, the roll/pitch torque is scaled down as little as needed; yaw
+    /// gets what room is left.
+    pub fn allocate(&self, demand: &Demand) -> Allocation {
+        let n = self.rotor_count;
+        let [thrust, tx, ty, tz] = demand.to_array();
+        let column =
+            |k: usize, scale: f64| -> [f64; MAX_ROTORS] { std::array::from_fn(|i| self.pseudo_inverse[k][i] * scale) };
+        let rp: [f64; MAX_ROTORS] = std::array::from_fn(|i| column(1, tx)[i] + column(2, ty)[i]);
+        let scaled = |alpha: f64| -> [f64; MAX_ROTORS] { std::array::from_fn(|i| alpha * rp[i]) };
+
+        // 1. Roll/pitch with the thrust that stays closest to the demand.
+        let (roll_pitch_scale, range) = match self.thrust_range(&rp) {
+            Some(range) => (1.0, range),
+            None => {
+                // Largest α ∈ [0, 1] with a feasible thrust: the feasible set is convex in α.
+                let (mut lo, mut hi) = (0.0, 1.0);
+                for _ in 0..50 {
+                    let mid = 0.5 * (lo + hi);
+                    if self.thrust_range(&scaled(mid)).is_some() {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                (lo, self.thrust_range(&scaled(lo)).unwrap_or((0.0, 0.0)))
+            }
+        };
+        let thrust_used = thrust.clamp(range.0, range.1);
+        let thrust_block = if thrust_used < thrust - 1e-9 * thrust.abs().max(1.0) {
+            Block::Increase
+        } else if thrust_used > thrust + 1e-9 * thrust.abs().max(1.0) {
+            Block::Decrease
+        } else {
+            Block::None
+        };
+        let t = column(0, thrust_used);
+        let base: [f64; MAX_ROTORS] = std::array::from_fn(|i| t[i] + roll_pitch_scale * rp[i]);
+
+        // 2. Yaw in the room left.
+        let y = column(3, tz);
+        let mut yaw_scale: f64 = 1.0;
+        for i in 0..n {
+            if y[i] > 0.0 {
+                yaw_scale = yaw_scale.min((self.u_max - base[i]).max(0.0) / y[i]);
+            } else if y[i] < 0.0 {
+                yaw_scale = yaw_scale.min((self.u_min - base[i]).min(0.0) / y[i]);
+            }
+        }
+        let yaw_scale = yaw_scale.clamp(0.0, 1.0);
+
+        let mut u = [0.0; MAX_ROTORS];
+        let mut rotor_speed_radps = [0.0; MAX_ROTORS];
+        for i in 0..n {
+            u[i] = (base[i] + yaw_scale * y[i]).clamp(self.u_min, self.u_max);
+            rotor_speed_radps[i] = u[i].sqrt();
+        }
+        Allocation {
+            rotor_speed_radps,
+            achieved: self.effect_of_squared(&u),
+            roll_pitch_scale,
+            yaw_scale,
+            thrust_block,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::airframe::Airframe;
+
+    fn allocators() -> Vec<(&'static str, Model, Allocator)> {
+        [("falcon_v5", Airframe::falcon_v5().model()), ("quad_x", Airframe::quad_x().model())]
+            .into_iter()
+            .map(|(name, model)| {
+                let allocator = Allocator::new(&model);
+                (name, model, allocator)
+            })
+            .collect()
+    }
+
+    fn assert_close(name: &str, got: &Demand, want: &Demand) {
+        let scale = want.thrust_n.abs().max(1.0);
+        assert!((got.thrust_n - want.thrust_n).abs() < 1e-9 * scale, "{name}: thrust {got:?} vs {want:?}");
+        assert!((got.torque_b_nm - want.torque_b_nm).norm() < 1e-9 * scale, "{name}: torque {got:?} vs {want:?}");
+    }
+
+    #[test]
+    fn feasible_demands_are_reproduced_exactly() {
+        for (name, model, allocator) in allocators() {
+            let weight = model.mass_kg * model.gravity_mps2;
+            for torque in [
+                Vec3::zeros(),
+                Vec3::new(0.5, 0.0, 0.0),
+                Vec3::new(0.0, -0.4, 0.0),
+                Vec3::new(0.0, 0.0, 0.1),
+                Vec3::new(0.3, 0.2, -0.05),
+            ] {
+                let demand = Demand { thrust_n: weight, torque_b_nm: torque };
+                let a = allocator.allocate(&demand);
+                assert_close(name, &a.achieved, &demand);
+                assert_eq!((a.roll_pitch_scale, a.yaw_scale, a.thrust_block), (1.0, 1.0, Block::None), "{name}");
+                // The speeds themselves reproduce it through the physics' own thrust terms.
+                let state = crate::physics::State::at_rest(Vec3::new(0.0, 0.0, -10.0), 0.0, 0.1);
+                let terms = model.terms(&state, &a.rotor_speed_radps, 16.0);
+                assert!((-terms.thrust_f_b.z - weight).abs() < 1e-9 * weight, "{name}");
+                let tau = terms.thrust_tau_b + terms.reaction_tau_b;
+                assert!((tau - torque).norm() < 1e-9 * weight, "{name}: {tau:?} vs {torque:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn commands_stay_within_limits() {
+        for (name, model, allocator) in allocators() {
+            for demand in [
+                Demand { thrust_n: 1e4, torque_b_nm: Vec3::new(50.0, -50.0, 10.0) },
+                Demand { thrust_n: -10.0, torque_b_nm: Vec3::new(-5.0, 5.0, -3.0) },
+            ] {
+                let a = allocator.allocate(&demand);
+                for &w in &a.rotor_speed_radps[..model.rotor_count] {
+                    assert!(w >= model.rotor_min_radps && w <= model.rotor_max_radps + 1e-9, "{name}: {w}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn infeasible_yaw_keeps_thrust_and_roll_pitch() {
+        for (name, model, allocator) in allocators() {
+            let weight = model.mass_kg * model.gravity_mps2;
+            let demand = Demand { thrust_n: weight, torque_b_nm: Vec3::new(0.3, -0.2, 5.0) };
+            let a = allocator.allocate(&demand);
+            assert!(a.yaw_scale < 1.0, "{name}: 5 N·m of yaw is out of reach");
+            let kept = Demand { thrust_n: weight, torque_b_nm: Vec3::new(0.3, -0.2, a.achieved.torque_b_nm.z) };
+            assert_close(name, &a.achieved, &kept);
+            assert!(a.achieved.torque_b_nm.z > 0.0, "{name}: yaw still pushes the right way");
+            assert_eq!(a.thrust_block, Block::None, "{name}");
+        }
+    }
+
+    #[test]
+    fn infeasible_roll_keeps_roll_pitch_ratio_and_never_exceeds_limits() {
+        for (name, model, allocator) in allocators() {
+            let weight = model.mass_kg * model.gravity_mps2;
+            let demand = Demand { thrust_n: weight, torque_b_nm: Vec3::new(40.0, 20.0, 1.0) };
+            let a = allocator.allocate(&demand);
+            assert!(a.roll_pitch_scale < 1.0 && a.roll_pitch_scale > 0.0, "{name}: {}", a.roll_pitch_scale);
+            let got = a.achieved.torque_b_nm;
+            assert!((got.x / got.y - 2.0).abs() < 1e-6, "{name}: direction of the roll/pitch torque kept");
+            assert!(a.yaw_scale < 1e-6, "{name}: no room left for yaw: {}", a.yaw_scale);
+            assert!(a.achieved.thrust_n > 0.5 * weight, "{name}: thrust {}", a.achieved.thrust_n);
+        }
+    }
+
+    #[test]
+    fn roll_pitch_beyond_reach_at_this_thrust_moves_thrust_not_roll() {
+        let model = Airframe::falcon_v5().model();
+        let allocator = Allocator::new(&model);
+        // Near full thrust, a roll torque needs some rotors above ω_max: thrust gives way.
+        let full = model.total_thrust_coefficient() * model.rotor_max_radps.powi(2);
+        let demand = Demand { thrust_n: 0.98 * full, torque_b_nm: Vec3::new(3.0, 0.0, 0.0) };
+        let a = allocator.allocate(&demand);
+        assert_eq!(a.roll_pitch_scale, 1.0);
+        assert_eq!(a.thrust_block, Block::Increase);
+        assert!((a.achieved.torque_b_nm.x - 3.0).abs() < 1e-9);
+        assert!(a.achieved.thrust_n < demand.thrust_n);
+    }
+}
