@@ -1,1 +1,105 @@
+//! Airframe reader tests: the reference files, and one clear error for each kind of bad file.
 
+use super::*;
+use crate::airframe::{AirframeError, FALCON_V5_TOML};
+
+fn error_for(edit: impl Fn(&str) -> String) -> AirframeError {
+    Airframe::from_toml_str(&edit(FALCON_V5_TOML), "bad.toml").unwrap_err()
+}
+
+#[test]
+fn falcon_v5_holds_the_spec_values() {
+    let airframe = Airframe::falcon_v5();
+    let model = airframe.model();
+    assert_eq!(model.rotor_count, 8);
+    assert_eq!(model.mass_kg, 3.0);
+    assert_eq!(model.rotor_max_radps, 1200.0);
+    assert_eq!(model.gear_height_m, 0.10);
+    assert_eq!((model.inertia_kgm2[(0, 0)], model.inertia_kgm2[(2, 2)]), (0.060, 0.110));
+    assert_eq!((model.flapping.a_1c, model.flapping.a_1s), (0.6, 0.1));
+    assert_eq!((model.k_rotor_drag, model.k_translational_1, model.k_profile_drag), (0.02, 0.01, 0.01));
+    assert_eq!(model.effects, crate::physics::Effects::default());
+    assert!(model.rotors().iter().all(|r| r.thrust_coefficient == 1.2e-5 && r.torque_coefficient == 2.0e-7));
+}
+
+#[test]
+fn quad_x_comes_from_the_same_code() {
+    let model = Airframe::quad_x().model();
+    assert_eq!(model.rotor_count, 4);
+    assert!(model.rotors().iter().all(|r| r.p_b_m.z == 0.0 && !r.lower));
+    let spin_sum: f64 = model.rotors().iter().map(|r| r.spin).sum();
+    assert_eq!(spin_sum, 0.0);
+}
+
+#[test]
+fn writes_what_it_reads() {
+    let airframe = Airframe::falcon_v5();
+    let again = Airframe::from_toml_str(&airframe.to_toml_string(), "round-trip.toml").unwrap();
+    assert_eq!(again, airframe);
+}
+
+#[test]
+fn unknown_key_names_line_and_field() {
+    let err = error_for(|s| s.replace("mass_kg = 3.0", "mass_kg = 3.0\nmas_kg = 3.0"));
+    assert_eq!(err.file, "bad.toml");
+    assert_eq!(err.field, "mas_kg");
+    assert_eq!(err.line, FALCON_V5_TOML.lines().position(|l| l.starts_with("mass_kg")).unwrap() + 2);
+    assert!(err.to_string().contains("unknown field"), "{err}");
+}
+
+#[test]
+fn missing_field_is_named() {
+    let err = error_for(|s| s.replace("gear_height_m = 0.10\n", ""));
+    assert_eq!(err.field, "gear_height_m", "{err}");
+    assert!(err.to_string().contains("missing field"), "{err}");
+}
+
+#[test]
+fn negative_mass_is_rejected_at_its_line() {
+    let err = error_for(|s| s.replace("mass_kg = 3.0", "mass_kg = -3.0"));
+    assert_eq!(err.field, "body.mass_kg");
+    assert_eq!(err.line, FALCON_V5_TOML.lines().position(|l| l.starts_with("mass_kg")).unwrap() + 1);
+    assert!(err.message.contains("-3"), "{err}");
+}
+
+#[test]
+fn non_positive_definite_inertia_is_rejected() {
+    let err = error_for(|s| s.replace("xy = 0.0", "xy = 0.2"));
+    assert_eq!(err.field, "body.inertia_kgm2.xx");
+    assert!(err.message.contains("positive definite"), "{err}");
+    assert_eq!(err.line, FALCON_V5_TOML.lines().position(|l| l.starts_with("inertia_kgm2")).unwrap() + 1);
+}
+
+#[test]
+fn coaxial_pair_with_equal_spin_is_rejected() {
+    let err = error_for(|s| s.replacen("spin = [\"ccw\", \"cw\"]", "spin = [\"cw\", \"cw\"]", 1));
+    assert_eq!(err.field, "rotors.arm.spin (arm 2)", "{err}");
+    assert!(err.message.contains("counter-rotate"), "{err}");
+    let second_arm_spin = FALCON_V5_TOML.lines().enumerate().filter(|(_, l)| l.starts_with("spin")).nth(1).unwrap().0;
+    assert_eq!(err.line, second_arm_spin + 1);
+}
+
+#[test]
+fn wrong_type_and_bad_spin_name_are_syntax_errors_with_lines() {
+    let err = error_for(|s| s.replace("mass_kg = 3.0", "mass_kg = \"heavy\""));
+    assert!(err.line > 0, "{err}");
+    let err = error_for(|s| s.replacen("\"cw\"", "\"sideways\"", 1));
+    assert!(err.message.contains("sideways") || err.message.contains("variant"), "{err}");
+    assert!(err.line > 0);
+}
+
+#[test]
+fn rotor_limits_and_counts_are_checked() {
+    let err = error_for(|s| s.replace("max_speed_radps = 1200.0", "max_speed_radps = -1.0"));
+    assert_eq!(err.field, "rotors.max_speed_radps");
+    let err = error_for(|s| s.replace("time_constant_s = 0.03", "time_constant_s = 0.0"));
+    assert_eq!(err.field, "rotors.time_constant_s");
+    let err = error_for(|s| s.replace("coaxial_kappa = 0.8", "coaxial_kappa = nan"));
+    assert_eq!(err.field, "beyond.coaxial_kappa");
+}
+
+#[test]
+fn unreadable_file_names_the_file() {
+    let err = Airframe::load(std::path::Path::new("/nonexistent/frame.toml")).unwrap_err();
+    assert!(err.to_string().starts_with("/nonexistent/frame.toml"), "{err}");
+}
