@@ -29,7 +29,8 @@ struct Derivative {
 }
 
 fn derivative(model: &Model, state: &State, inputs: &Inputs) -> Derivative {
-    let terms = model.terms(state, &state.rotor_speed_radps, inputs.vbat_v);
+    let r_nb = state.q_nb.to_rotation_matrix().into_inner();
+    let terms = model.terms_with(state, &r_nb, &state.rotor_speed_radps, inputs.vbat_v);
     let w = state.w_b_radps;
     // q̇ = ½·q ⊗ [0, ω]
     let q_dot = (state.q_nb.quaternion() * Quaternion::new(0.0, w.x, w.y, w.z)).coords * 0.5;
@@ -40,8 +41,8 @@ fn derivative(model: &Model, state: &State, inputs: &Inputs) -> Derivative {
         }
     }
     Derivative {
-        p_dot_n: state.q_nb.transform_vector(&state.v_b_mps),
-        v_dot_b: model.linear_acceleration(state, &terms),
+        p_dot_n: r_nb * state.v_b_mps,
+        v_dot_b: model.linear_acceleration_with(state, &r_nb, &terms),
         q_dot,
         w_dot_b: model.angular_acceleration(state, &terms),
         rotor_dot,

@@ -163,8 +163,12 @@ impl Model {
 
     /// The body-frame air-relative velocity: `v_b − R_e^b·w_n` with wind on, else `v_b`.
     pub fn air_velocity_b(&self, state: &State) -> Vec3 {
+        self.air_velocity_with(state, &state.q_nb.to_rotation_matrix().into_inner())
+    }
+
+    fn air_velocity_with(&self, state: &State, r_nb: &Mat3) -> Vec3 {
         if self.effects.wind {
-            state.v_b_mps - state.q_nb.inverse_transform_vector(&self.wind_n_mps)
+            state.v_b_mps - r_nb.tr_mul(&self.wind_n_mps)
         } else {
             state.v_b_mps
         }
@@ -172,9 +176,20 @@ impl Model {
 
     /// Every force and torque term at `state` with the rotors at `rotor_speed_radps` (SPEC §3).
     pub fn terms(&self, state: &State, rotor_speed_radps: &[f64; MAX_ROTORS], vbat_v: f64) -> Terms {
+        self.terms_with(state, &state.q_nb.to_rotation_matrix().into_inner(), rotor_speed_radps, vbat_v)
+    }
+
+    /// `terms` with `R_b^e` (`r_nb`) already computed from `state.q_nb`.
+    pub(crate) fn terms_with(
+        &self,
+        state: &State,
+        r_nb: &Mat3,
+        rotor_speed_radps: &[f64; MAX_ROTORS],
+        vbat_v: f64,
+    ) -> Terms {
         let e = &self.effects;
         let w = state.w_b_radps;
-        let v_air = self.air_velocity_b(state);
+        let v_air = self.air_velocity_with(state, r_nb);
         // v_p: horizontal body-frame velocity, the CG's for every rotor as the paper writes it.
         let v_p = Vec3::new(v_air.x, v_air.y, 0.0);
         let f = &self.flapping;
@@ -186,11 +201,8 @@ impl Model {
         let mut spin_sum_radps = 0.0;
 
         for (rotor, &speed) in self.rotors().iter().zip(rotor_speed_radps.iter()) {
-            let height_m = if needs_height {
-                -(state.p_n_m.z + state.q_nb.transform_vector(&rotor.p_b_m).z)
-            } else {
-                f64::INFINITY
-            };
+            let height_m =
+                if needs_height { -(state.p_n_m.z + r_nb.row(2).transpose().dot(&rotor.p_b_m)) } else { f64::INFINITY };
             let factor = self.thrust_factor(rotor, height_m, vbat_v);
             // T_i / ω_i computed as b_i·ω_i so that a stopped rotor gives 0 (SPEC §3).
             let thrust_per_speed = rotor.thrust_coefficient * speed * factor;
@@ -267,7 +279,13 @@ impl Model {
     /// point moving relative to a rotating frame, not to the frame's own origin
     /// (test `transport_term_keeps_earth_velocity`).
     pub fn linear_acceleration(&self, state: &State, terms: &Terms) -> Vec3 {
-        let gravity_b = state.q_nb.inverse_transform_vector(&Vec3::new(0.0, 0.0, self.gravity_mps2));
+        self.linear_acceleration_with(state, &state.q_nb.to_rotation_matrix().into_inner(), terms)
+    }
+
+    /// `linear_acceleration` with `R_b^e` (`r_nb`) already computed from `state.q_nb`.
+    pub(crate) fn linear_acceleration_with(&self, state: &State, r_nb: &Mat3, terms: &Terms) -> Vec3 {
+        // R_e^b·[0, 0, g] is g times the third row of R_b^e.
+        let gravity_b = self.gravity_mps2 * r_nb.row(2).transpose();
         let mut v_dot = terms.force_b() / self.mass_kg + gravity_b;
         if self.effects.coriolis {
             v_dot -= state.w_b_radps.cross(&state.v_b_mps);
