@@ -120,3 +120,46 @@ impl Sensors {
         (0..model.rotor_count).map(|i| state.rotor_speed_radps[i] + self.gauss(std)).collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::airframe::Airframe;
+
+    fn hovering() -> (Model, State, Inputs) {
+        let model = Airframe::falcon_v5().model();
+        let mut state = State::at_rest(Vec3::new(1.0, 2.0, -10.0), 0.5, model.gear_height_m);
+        let hover = model.hover_speed_radps();
+        state.rotor_speed_radps[..8].fill(hover);
+        (model, state, Inputs::uniform(8, hover, 16.0))
+    }
+
+    #[test]
+    fn ideal_sensors_read_the_truth() {
+        let (model, state, inputs) = hovering();
+        let r = Sensors::ideal().sample(&model, &state, &inputs);
+        assert!((r.accel_b_mps2 - Vec3::new(0.0, 0.0, -9.81)).norm() < 1e-9);
+        assert_eq!(r.gyro_b_radps, Vec3::zeros());
+        assert_eq!(r.baro_alt_m, 10.0);
+        assert_eq!(r.gps_p_n_m, state.p_n_m);
+        assert!((r.rpy_rad.z - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn noise_is_seeded_and_bias_is_added() {
+        let (model, state, inputs) = hovering();
+        let mut noise = SensorNoise::typical();
+        noise.gyro_bias_radps = [0.01, 0.0, 0.0];
+        let trace = |seed| {
+            let mut sensors = Sensors::new(noise, seed);
+            (0..2000).map(|_| sensors.sample(&model, &state, &inputs)).collect::<Vec<_>>()
+        };
+        let (a, b, c) = (trace(7), trace(7), trace(8));
+        assert_eq!(a, b);
+        assert_ne!(a, c);
+        let mean_gyro_x = a.iter().map(|r| r.gyro_b_radps.x).sum::<f64>() / a.len() as f64;
+        assert!((mean_gyro_x - 0.01).abs() < 3.0 * 0.002 / (a.len() as f64).sqrt() * 3.0, "{mean_gyro_x}");
+        let std_accel = (a.iter().map(|r| (r.accel_b_mps2.x).powi(2)).sum::<f64>() / a.len() as f64).sqrt();
+        assert!((std_accel - 0.05).abs() < 0.005, "{std_accel}");
+    }
+}
