@@ -40,6 +40,12 @@ fn spun_up(mut state: State, speeds: &[f64]) -> (State, Inputs) {
     (state, Inputs::from_speeds(speeds, 16.0))
 }
 
+/// Hover speed on every rotor, 5 % more on those `pick` selects.
+fn boosted(model: &Model, pick: impl Fn(&Rotor) -> bool) -> Vec<f64> {
+    let hover = model.hover_speed_radps();
+    model.rotors().iter().map(|rotor| if pick(rotor) { 1.05 * hover } else { hover }).collect()
+}
+
 /// Body angular acceleration and linear acceleration right now.
 fn accelerations(model: &Model, state: &State, inputs: &Inputs) -> (Vec3, Vec3) {
     let terms = model.terms(state, &state.rotor_speed_radps, inputs.vbat_v);
@@ -103,14 +109,7 @@ fn takes_off_cleanly_and_lands_without_bounce() {
 #[test]
 fn more_thrust_on_the_front_pitches_nose_up() {
     let model = falcon();
-    let hover = model.hover_speed_radps();
-    let mut speeds = [hover; 8];
-    for (i, rotor) in model.rotors().iter().enumerate() {
-        if rotor.p_b_m.x > 0.0 {
-            speeds[i] *= 1.05;
-        }
-    }
-    let (state, inputs) = spun_up(airborne(&model), &speeds);
+    let (state, inputs) = spun_up(airborne(&model), &boosted(&model, |rotor| rotor.p_b_m.x > 0.0));
     let (w_dot, _) = accelerations(&model, &state, &inputs);
     assert!(w_dot.y > 0.1, "{w_dot:?}");
     assert!(w_dot.x.abs() < 1e-9 && w_dot.z.abs() < 1e-9, "{w_dot:?}");
@@ -121,14 +120,7 @@ fn more_thrust_on_the_front_pitches_nose_up() {
 #[test]
 fn more_thrust_on_the_right_rolls_left() {
     let model = falcon();
-    let hover = model.hover_speed_radps();
-    let mut speeds = [hover; 8];
-    for (i, rotor) in model.rotors().iter().enumerate() {
-        if rotor.p_b_m.y > 0.0 {
-            speeds[i] *= 1.05;
-        }
-    }
-    let (state, inputs) = spun_up(airborne(&model), &speeds);
+    let (state, inputs) = spun_up(airborne(&model), &boosted(&model, |rotor| rotor.p_b_m.y > 0.0));
     let (w_dot, _) = accelerations(&model, &state, &inputs);
     assert!(w_dot.x < -0.1, "{w_dot:?}");
     let end = run(&model, state, &inputs, 0.2);
@@ -139,13 +131,7 @@ fn more_thrust_on_the_right_rolls_left() {
 fn faster_counter_clockwise_rotors_yaw_positive() {
     let model = falcon();
     let hover = model.hover_speed_radps();
-    let mut speeds = [hover; 8];
-    for (i, rotor) in model.rotors().iter().enumerate() {
-        if rotor.spin < 0.0 {
-            speeds[i] *= 1.05;
-        }
-    }
-    let (state, inputs) = spun_up(airborne(&model), &speeds);
+    let (state, inputs) = spun_up(airborne(&model), &boosted(&model, |rotor| rotor.spin < 0.0));
     let (w_dot, _) = accelerations(&model, &state, &inputs);
     assert!(w_dot.z > 0.0, "{w_dot:?}");
     // Exactly d·Σ(ω_ccw² − ω_cw²)/I_zz.
