@@ -55,14 +55,18 @@ impl Run {
     }
 
     fn max_tilt_deg(&self) -> f64 {
-        self.trace
-            .iter()
-            .map(|(_, s, _)| {
-                let z_b = s.q_nb.transform_vector(&Vec3::z());
-                z_b.z.clamp(-1.0, 1.0).acos().to_degrees()
-            })
-            .fold(0.0, f64::max)
+        max_tilt_deg(&self.trace)
     }
+}
+
+fn max_tilt_deg(trace: &[(f64, State, [f64; MAX_ROTORS])]) -> f64 {
+    trace
+        .iter()
+        .map(|(_, s, _)| {
+            let z_b = s.q_nb.transform_vector(&Vec3::z());
+            z_b.z.clamp(-1.0, 1.0).acos().to_degrees()
+        })
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -84,7 +88,31 @@ fn hover_holds_within_1_cm_with_sensor_noise() {
     run.sensors = Some(Sensors::new(SensorNoise::typical(), 7));
     let target = Vec3::new(0.0, 0.0, -3.0);
     run.fly(&Setpoint::hold(target, 0.0), 10.0);
-    let worst = run.trace.iter().map(|(_, s, _)| (s.p_n_m - target).norm()).fold(0.0, f64::max);
+    // The reference starts from the first (noisy) estimate: judge the hold after a 1 s hand-over.
+    let held = &run.trace[1000..];
+    let worst = held.iter().map(|(_, s, _)| (s.p_n_m - target).norm()).fold(0.0, f64::max);
     assert!(worst < 0.01, "worst hover error {worst} m");
-    assert!(run.max_tilt_deg() < 1.0, "tilt {}", run.max_tilt_deg());
+    let rms = (held.iter().map(|(_, s, _)| (s.p_n_m - target).norm_squared()).sum::<f64>() / held.len() as f64).sqrt();
+    assert!(rms < 0.004, "rms hover error {rms} m");
+    assert!(max_tilt_deg(held) < 1.0, "tilt {}", max_tilt_deg(held));
+}
+
+#[test]
+fn far_setpoint_saturates_gracefully() {
+    let mut run = Run::falcon_at(Vec3::zeros());
+    let far = Vec3::new(500.0, -300.0, -200.0);
+    run.fly(&Setpoint::hold(far, 2.0), 20.0);
+    let limits = Limits::default();
+    let max_speed = run.trace.iter().flat_map(|(_, _, cmd)| cmd[..8].iter().copied()).fold(0.0, f64::max);
+    assert!(max_speed <= run.model.rotor_max_radps, "command {max_speed}");
+    let tilt = run.max_tilt_deg();
+    assert!(tilt <= limits.max_tilt_deg, "tilt {tilt} deg");
+    let integrals = run.cascade.integral_terms();
+    for (k, value) in integrals.iter().enumerate() {
+        let bound = if k < 3 { limits.position_integral_limit_mps2 } else { limits.attitude_integral_limit_radps2 };
+        assert!(value.abs() <= bound, "integrator {k}: {value}");
+    }
+    let v = run.state.v_n_mps();
+    assert!(v.xy().norm() < limits.max_speed_xy_mps * 1.05, "speed {v:?}");
+    assert!(-v.z < limits.max_climb_mps * 1.05, "climb {v:?}");
 }
