@@ -36,8 +36,8 @@ impl Default for Gains {
     /// ζ ≈ 1, five times slower than attitude, so the loops stay separated.
     fn default() -> Self {
         Gains {
-            x: PidGains::new(4.0, 0.5, 4.0),
-            y: PidGains::new(4.0, 0.5, 4.0),
+            x: PidGains::new(4.0, 1.0, 4.0),
+            y: PidGains::new(4.0, 1.0, 4.0),
             z: PidGains::new(6.0, 2.0, 5.0),
             roll: PidGains::new(120.0, 30.0, 18.0),
             pitch: PidGains::new(120.0, 30.0, 18.0),
@@ -75,7 +75,7 @@ pub struct Limits {
     pub max_descent_mps: f64,
     /// Largest yaw rate of the reference, deg/s (MC_YAWRATE_MAX = 200).
     pub max_yaw_rate_degps: f64,
-    /// Largest horizontal acceleration of the reference, m/s² (MPC_ACC_HOR_MAX = 5).
+    /// Largest horizontal acceleration of the reference, m/s² (MPC_ACC_HOR = 3, auto modes).
     pub max_accel_xy_mps2: f64,
     /// Largest upward acceleration of the reference, m/s² (MPC_ACC_UP_MAX = 4).
     pub max_accel_up_mps2: f64,
@@ -108,13 +108,13 @@ impl Default for Limits {
             max_climb_mps: 3.0,
             max_descent_mps: 1.5,
             max_yaw_rate_degps: 200.0,
-            max_accel_xy_mps2: 5.0,
+            max_accel_xy_mps2: 3.0,
             max_accel_up_mps2: 4.0,
             max_accel_down_mps2: 3.0,
-            approach_gain_per_s: 1.5,
+            approach_gain_per_s: 1.0,
             yaw_approach_gain_per_s: 3.0,
             max_position_error_m: 2.0,
-            max_yaw_error_deg: 30.0,
+            max_yaw_error_deg: 10.0,
             min_thrust_fraction: 0.1,
             position_integral_limit_mps2: 3.0,
             attitude_integral_limit_radps2: 20.0,

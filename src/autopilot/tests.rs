@@ -116,3 +116,143 @@ fn far_setpoint_saturates_gracefully() {
     assert!(v.xy().norm() < limits.max_speed_xy_mps * 1.05, "speed {v:?}");
     assert!(-v.z < limits.max_climb_mps * 1.05, "climb {v:?}");
 }
+
+/// Rise time (10 % → 90 %, s), overshoot (fraction of the step) and steady-state error (mean
+/// absolute error over the last second, in the signal's unit) of a step of `size` from `start`.
+struct StepMetrics {
+    rise_s: f64,
+    overshoot: f64,
+    steady_error: f64,
+}
+
+fn step_metrics(samples: &[(f64, f64)], start: f64, size: f64) -> StepMetrics {
+    let frac = |v: f64| (v - start) / size;
+    let t10 = samples.iter().find(|(_, v)| frac(*v) >= 0.1).map_or(f64::INFINITY, |s| s.0);
+    let t90 = samples.iter().find(|(_, v)| frac(*v) >= 0.9).map_or(f64::INFINITY, |s| s.0);
+    let peak = samples.iter().map(|(_, v)| frac(*v)).fold(f64::NEG_INFINITY, f64::max);
+    let t_end = samples.last().unwrap().0;
+    let tail: Vec<f64> =
+        samples.iter().filter(|(t, _)| *t > t_end - 1.0).map(|(_, v)| (v - start - size).abs()).collect();
+    StepMetrics {
+        rise_s: t90 - t10,
+        overshoot: (peak - 1.0).max(0.0),
+        steady_error: tail.iter().sum::<f64>() / tail.len() as f64,
+    }
+}
+
+fn attitude_step(axis: usize, size_rad: f64) -> StepMetrics {
+    let mut run = Run::falcon_at(Vec3::new(0.0, 0.0, -20.0));
+    let weight = run.model.mass_kg * run.model.gravity_mps2;
+    let mut sp = AttitudeSetpoint { thrust_n: weight, ..Default::default() };
+    match axis {
+        0 => sp.roll_rad = size_rad,
+        1 => sp.pitch_rad = size_rad,
+        _ => sp.yaw_rad = size_rad,
+    }
+    let mut samples = Vec::new();
+    for _ in 0..3000 {
+        let est = Estimate::from_state(&run.state);
+        let cmd = run.cascade.update_attitude(&sp, &est, DT_S);
+        run.state = step(&run.model, &run.state, &Inputs { rotor_cmd_radps: cmd, vbat_v: 16.0 }, DT_S).unwrap();
+        samples.push((run.state.t_s, euler_rpy(&run.state.q_nb)[axis]));
+    }
+    step_metrics(&samples, 0.0, size_rad)
+}
+
+/// The inner loop alone (no reference shaping): a 0.2 rad roll or pitch step at hover thrust.
+#[test]
+fn roll_and_pitch_step_responses_meet_bounds() {
+    for (axis, name, size) in [(0, "roll", 0.2), (1, "pitch", -0.2)] {
+        let m = attitude_step(axis, size);
+        assert!(m.rise_s < 0.25, "{name}: rise {} s", m.rise_s);
+        assert!(m.overshoot < 0.10, "{name}: overshoot {}", m.overshoot);
+        assert!(m.steady_error < 0.01, "{name}: steady-state error {} rad", m.steady_error);
+    }
+}
+
+/// Yaw through the whole cascade (the yaw reference closes at 3/s within 200 deg/s).
+#[test]
+fn yaw_step_response_meets_bounds() {
+    let start = Vec3::new(0.0, 0.0, -20.0);
+    let mut run = Run::falcon_at(start);
+    run.fly(&Setpoint::hold(start, 1.0), 6.0);
+    let samples: Vec<(f64, f64)> = run.trace.iter().map(|(t, s, _)| (*t, euler_rpy(&s.q_nb).z)).collect();
+    let m = step_metrics(&samples, 0.0, 1.0);
+    assert!(m.rise_s < 1.5, "yaw: rise {} s", m.rise_s);
+    assert!(m.overshoot < 0.05, "yaw: overshoot {}", m.overshoot);
+    assert!(m.steady_error < 0.01, "yaw: steady-state error {} rad", m.steady_error);
+    let drift = run.trace.iter().map(|(_, s, _)| (s.p_n_m - start).norm()).fold(0.0, f64::max);
+    assert!(drift < 0.05, "position drift while turning {drift} m");
+}
+
+fn position_step(axis: usize, size_m: f64) -> StepMetrics {
+    let start = Vec3::new(0.0, 0.0, -20.0);
+    let mut run = Run::falcon_at(start);
+    let mut target = start;
+    target[axis] += size_m;
+    run.fly(&Setpoint::hold(target, 0.0), 8.0);
+    let samples: Vec<(f64, f64)> = run.trace.iter().map(|(t, s, _)| (*t, s.p_n_m[axis])).collect();
+    step_metrics(&samples, start[axis], size_m)
+}
+
+#[test]
+fn position_step_responses_meet_bounds() {
+    for (axis, name, size) in [(0, "x", 2.0), (1, "y", -2.0), (2, "z (up)", -2.0), (2, "z (down)", 2.0)] {
+        let m = position_step(axis, size);
+        assert!(m.rise_s < 3.0, "{name}: rise {} s", m.rise_s);
+        assert!(m.overshoot < 0.05, "{name}: overshoot {}", m.overshoot);
+        assert!(m.steady_error < 0.02, "{name}: steady-state error {} m", m.steady_error);
+    }
+}
+
+#[test]
+fn quad_x_takes_off_and_hovers_with_the_same_code() {
+    let model = Airframe::quad_x().model();
+    let state = State::at_rest(Vec3::zeros(), 0.0, model.gear_height_m);
+    let mut run = Run::new(model, state);
+    let target = Vec3::new(1.0, -1.0, -2.0);
+    run.fly(&Setpoint::hold(target, 0.5), 10.0);
+    let err = (run.state.p_n_m - target).norm();
+    assert!(err < 0.01, "quad_x hover error {err} m");
+    assert!((euler_rpy(&run.state.q_nb).z - 0.5).abs() < 0.01);
+}
+
+#[test]
+fn velocity_setpoint_is_tracked_and_speed_limited() {
+    let mut run = Run::falcon_at(Vec3::new(0.0, 0.0, -20.0));
+    let v_sp = Vec3::new(2.0, -1.0, -0.5);
+    let sp = Setpoint { position_n_m: None, velocity_n_mps: Some(v_sp), yaw: YawSetpoint::Angle(0.0) };
+    run.fly(&sp, 5.0);
+    let v = run.state.v_n_mps();
+    assert!((v - v_sp).norm() < 0.05, "velocity {v:?} vs {v_sp:?}");
+
+    let fast = Setpoint {
+        position_n_m: None,
+        velocity_n_mps: Some(Vec3::new(30.0, 0.0, -10.0)),
+        yaw: YawSetpoint::Angle(0.0),
+    };
+    run.fly(&fast, 10.0);
+    let limits = Limits::default();
+    for (_, s, _) in &run.trace {
+        let v = s.v_n_mps();
+        assert!(v.xy().norm() < limits.max_speed_xy_mps * 1.02, "horizontal speed {v:?}");
+        assert!(-v.z < limits.max_climb_mps * 1.05, "climb {v:?}");
+    }
+}
+
+#[test]
+fn yaw_rate_setpoint_turns_at_that_rate_and_is_limited() {
+    let start = Vec3::new(0.0, 0.0, -20.0);
+    let mut run = Run::falcon_at(start);
+    let sp = Setpoint { position_n_m: Some(start), velocity_n_mps: None, yaw: YawSetpoint::Rate(0.8) };
+    run.fly(&sp, 4.0);
+    let yaw_rate = run.trace[2000..].iter().map(|(_, s, _)| s.w_b_radps.z).sum::<f64>() / 2000.0;
+    assert!((yaw_rate - 0.8).abs() < 0.02, "yaw rate {yaw_rate}");
+    let drift = run.trace.iter().map(|(_, s, _)| (s.p_n_m - start).norm()).fold(0.0, f64::max);
+    assert!(drift < 0.05, "position drift while turning {drift} m");
+
+    let sp = Setpoint { yaw: YawSetpoint::Rate(10.0), ..sp };
+    run.fly(&sp, 3.0);
+    let max_rate = run.trace.iter().map(|(_, s, _)| s.w_b_radps.z.abs()).fold(0.0, f64::max);
+    assert!(max_rate < Limits::default().max_yaw_rate_degps.to_radians() * 1.1, "yaw rate {max_rate}");
+}
