@@ -6,6 +6,7 @@
 //! - [`math`]: vector, matrix and quaternion aliases; frame helpers.
 //! - [`airframe`]: the airframe file format, its validation and the rotor geometry.
 //! - [`physics`]: PURE model of the paper with switchable effects, RK4, ground contact, sensors.
+//! - [`autopilot`]: PURE cascade of six PIDs (paper Figure 4) and rotor allocation for any layout.
 //! - [`flightlog`]: the SPEC §6 flight-log CSV, written and read with line/column errors.
 //! - [`replay`]: open-loop physics from logged rotor-speed commands (`octosim replay`).
 //! - [`bench`]: throughput figures of the physics step (`octosim bench`).
@@ -16,6 +17,7 @@
 //!   parameters, and the runner wiring clock, physics, autopilot and links.
 
 pub mod airframe;
+pub mod autopilot;
 pub mod bench;
 pub mod cli;
 pub mod flightlog;
