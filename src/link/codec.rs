@@ -428,6 +428,10 @@ pub fn stream_payload(message_id: u32, s: &Snapshot) -> Option<Payload> {
                 voltage_battery: (s.battery_v * 1000.0) as u16,
                 current_battery: -1,
                 battery_remaining: s.battery_remaining_pct,
+                // The generated Default of a bitflags type is its first flag, not empty.
+                onboard_control_sensors_present_extended: MavSysStatusSensorExtended::empty(),
+                onboard_control_sensors_enabled_extended: MavSysStatusSensorExtended::empty(),
+                onboard_control_sensors_health_extended: MavSysStatusSensorExtended::empty(),
                 ..Default::default()
             })
         }
@@ -561,7 +565,9 @@ pub fn stream_payload(message_id: u32, s: &Snapshot) -> Option<Payload> {
                 battery_remaining: s.battery_remaining_pct,
                 time_remaining: 0,
                 charge_state: MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK,
-                ..Default::default()
+                voltages_ext: [0; 4],
+                mode: MavBatteryMode::MAV_BATTERY_MODE_UNKNOWN,
+                fault_bitmask: MavBatteryFault::empty(),
             })
         }
         id::AUTOPILOT_VERSION => {

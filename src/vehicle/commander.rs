@@ -1057,7 +1057,7 @@ impl Commander {
                 (self.p("COM_DISARM_PRFLT"), "Disarmed: no takeoff")
             };
             let start = if self.took_off { since } else { self.armed_at_s.max(since) };
-            let waiting = matches!(self.nav, Nav::None | Nav::Descend { .. }) || !self.took_off && self.target_is_idle(view);
+            let waiting = self.target_is_idle(view);
             if limit > 0.0 && waiting && sim_s - start >= limit {
                 self.do_disarm(out, why);
                 if matches!(self.mode, FlightMode::Land | FlightMode::Return) {
