@@ -119,22 +119,56 @@ pub struct PositionTarget {
 /// What a frame asks of the vehicle (already filtered to frames addressed to it).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Inbound {
-    Heartbeat { mav_type: u8 },
+    Heartbeat {
+        mav_type: u8,
+    },
     Command(CommandIn),
-    SetMode { base_mode: u8, custom_mode: u32 },
+    SetMode {
+        base_mode: u8,
+        custom_mode: u32,
+    },
     ParamRequestList,
-    ParamRequestRead { name: Option<String>, index: i16 },
-    ParamSet { name: String, value: f32, param_type: u8 },
-    MissionCount { count: u16, mission_type: u8, opaque_id: u32 },
+    ParamRequestRead {
+        name: Option<String>,
+        index: i16,
+    },
+    ParamSet {
+        name: String,
+        value: f32,
+        param_type: u8,
+    },
+    MissionCount {
+        count: u16,
+        mission_type: u8,
+        opaque_id: u32,
+    },
     MissionItem(MissionItem),
-    MissionRequest { seq: u16, mission_type: u8 },
-    MissionRequestList { mission_type: u8 },
-    MissionAck { result: u8, mission_type: u8 },
-    MissionClearAll { mission_type: u8 },
-    MissionSetCurrent { seq: u16 },
+    MissionRequest {
+        seq: u16,
+        mission_type: u8,
+    },
+    MissionRequestList {
+        mission_type: u8,
+    },
+    MissionAck {
+        result: u8,
+        mission_type: u8,
+    },
+    MissionClearAll {
+        mission_type: u8,
+    },
+    MissionSetCurrent {
+        seq: u16,
+    },
     PositionTarget(PositionTarget),
-    Ping { seq: u32, time_usec: u64 },
-    Timesync { tc1: i64, ts1: i64 },
+    Ping {
+        seq: u32,
+        time_usec: u64,
+    },
+    Timesync {
+        tc1: i64,
+        ts1: i64,
+    },
     /// Anything else addressed to the vehicle: ignored without reply.
     Other(u32),
 }
@@ -390,13 +424,15 @@ fn num_mav_type(t: u8) -> MavType {
 /// `flight_sw_version`: 1.15.0 official, PX4's encoding (major<<24 | minor<<16 | patch<<8 | type).
 pub const FLIGHT_SW_VERSION: u32 = (1 << 24) | (15 << 16) | 0xFF;
 
-/// The capability bits the vehicle honours (design/mavlink.md §2.4): no FTP, no fence/rally.
+/// The capability bits the vehicle honours (design/mavlink.md §2.4): no FTP, no fence/rally, no
+/// global or attitude setpoints.
 pub fn capabilities() -> MavProtocolCapability {
     MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
 }
 
 fn lat_lon_e7(deg: f64) -> i32 {
@@ -435,7 +471,9 @@ pub fn stream_payload(message_id: u32, s: &Snapshot) -> Option<Payload> {
                 ..Default::default()
             })
         }
-        id::SYSTEM_TIME => MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA { time_unix_usec: s.time_unix_us, time_boot_ms: t }),
+        id::SYSTEM_TIME => {
+            MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA { time_unix_usec: s.time_unix_us, time_boot_ms: t })
+        }
         id::GPS_RAW_INT => {
             let ground_speed = (s.v_n_mps.x.hypot(s.v_n_mps.y) * 100.0) as u16;
             let cog = (s.v_n_mps.y.atan2(s.v_n_mps.x).to_degrees().rem_euclid(360.0) * 100.0) as u16;
@@ -640,7 +678,11 @@ pub fn param_value(name: &str, value: f32, param_type: u8, count: u16, index: u1
         param_count: count,
         param_index: index,
         param_id: CharArray::from(str_array::<16>(name)),
-        param_type: if param_type == 6 { MavParamType::MAV_PARAM_TYPE_INT32 } else { MavParamType::MAV_PARAM_TYPE_REAL32 },
+        param_type: if param_type == 6 {
+            MavParamType::MAV_PARAM_TYPE_INT32
+        } else {
+            MavParamType::MAV_PARAM_TYPE_REAL32
+        },
     }))
 }
 
@@ -737,5 +779,10 @@ pub fn ping_reply(seq: u32, time_usec: u64, target: (u8, u8)) -> Payload {
 }
 
 pub fn timesync_reply(now_ns: i64, ts1: i64, target: (u8, u8)) -> Payload {
-    Payload::of(&MavMessage::TIMESYNC(TIMESYNC_DATA { tc1: now_ns, ts1, target_system: target.0, target_component: target.1 }))
+    Payload::of(&MavMessage::TIMESYNC(TIMESYNC_DATA {
+        tc1: now_ns,
+        ts1,
+        target_system: target.0,
+        target_component: target.1,
+    }))
 }

@@ -30,6 +30,9 @@ impl LinkSpec {
     pub fn parse(spec: &str) -> Result<Self, LinkSpecError> {
         let err = |why: &str| LinkSpecError { spec: spec.to_string(), why: why.to_string() };
         let (kind, rest) = spec.split_once(':').ok_or_else(|| err("no ':' after the link kind"))?;
+        if !matches!(kind, "udpout" | "udp" | "udpin") {
+            return Err(err(&format!("unknown link kind '{kind}'")));
+        }
         let rest = rest.trim_start_matches("//");
         let addr = rest
             .to_socket_addrs()
@@ -74,7 +77,10 @@ mod tests {
             LinkSpec::parse("udpout:127.0.0.1:14560").unwrap(),
             LinkSpec::UdpOut { local: "0.0.0.0:0".parse().unwrap(), remote: "127.0.0.1:14560".parse().unwrap() }
         );
-        assert_eq!(LinkSpec::parse("udpin://0.0.0.0:14600").unwrap(), LinkSpec::UdpIn { local: "0.0.0.0:14600".parse().unwrap() });
+        assert_eq!(
+            LinkSpec::parse("udpin://0.0.0.0:14600").unwrap(),
+            LinkSpec::UdpIn { local: "0.0.0.0:14600".parse().unwrap() }
+        );
         assert!(LinkSpec::parse("tcp:1.2.3.4:5").unwrap_err().to_string().contains("unknown link kind 'tcp'"));
         assert!(LinkSpec::parse("udpin:nonsense").is_err());
     }
@@ -82,7 +88,13 @@ mod tests {
     #[test]
     fn default_ports_follow_px4_sitl() {
         let [gcs, api] = LinkSpec::defaults(3);
-        assert_eq!(gcs, LinkSpec::UdpOut { local: "0.0.0.0:18573".parse().unwrap(), remote: "127.0.0.1:14550".parse().unwrap() });
-        assert_eq!(api, LinkSpec::UdpOut { local: "0.0.0.0:14583".parse().unwrap(), remote: "127.0.0.1:14543".parse().unwrap() });
+        assert_eq!(
+            gcs,
+            LinkSpec::UdpOut { local: "0.0.0.0:18573".parse().unwrap(), remote: "127.0.0.1:14550".parse().unwrap() }
+        );
+        assert_eq!(
+            api,
+            LinkSpec::UdpOut { local: "0.0.0.0:14583".parse().unwrap(), remote: "127.0.0.1:14543".parse().unwrap() }
+        );
     }
 }

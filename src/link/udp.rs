@@ -60,7 +60,9 @@ pub struct Link {
 impl Link {
     /// Binds the link's socket.
     pub async fn bind(spec: LinkSpec, signing_key: Option<[u8; 32]>, link_id: u8) -> std::io::Result<Link> {
-        let socket = UdpSocket::bind(spec.local()).await.map_err(|e| std::io::Error::new(e.kind(), format!("bind {}: {e}", spec.local())))?;
+        let socket = UdpSocket::bind(spec.local())
+            .await
+            .map_err(|e| std::io::Error::new(e.kind(), format!("bind {}: {e}", spec.local())))?;
         let peers = match &spec {
             LinkSpec::UdpOut { remote, .. } => vec![Peer { addr: *remote, last_heard: Instant::now(), fixed: true }],
             LinkSpec::UdpIn { .. } => Vec::new(),
@@ -122,7 +124,14 @@ impl Link {
         self.peers.retain(|p| p.fixed || now.duration_since(p.last_heard) < PEER_EXPIRY);
         if self.peers.len() >= MAX_PEERS {
             // Replace the longest-silent non-fixed peer.
-            if let Some(i) = self.peers.iter().enumerate().filter(|(_, p)| !p.fixed).min_by_key(|(_, p)| p.last_heard).map(|(i, _)| i) {
+            if let Some(i) = self
+                .peers
+                .iter()
+                .enumerate()
+                .filter(|(_, p)| !p.fixed)
+                .min_by_key(|(_, p)| p.last_heard)
+                .map(|(i, _)| i)
+            {
                 self.peers.remove(i);
             } else {
                 return;

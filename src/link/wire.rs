@@ -203,8 +203,9 @@ pub fn parse_key(hex: &str) -> Result<[u8; 32], String> {
     }
     let mut key = [0u8; 32];
     for (i, byte) in key.iter_mut().enumerate() {
-        *byte = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16)
-            .map_err(|_| format!("--signing-key: '{}' at position {} is not a hex byte", &hex[2 * i..2 * i + 2], 2 * i))?;
+        *byte = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).map_err(|_| {
+            format!("--signing-key: '{}' at position {} is not a hex byte", &hex[2 * i..2 * i + 2], 2 * i)
+        })?;
     }
     Ok(key)
 }

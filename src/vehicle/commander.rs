@@ -53,7 +53,11 @@ impl Geo {
             return Err(format!("--home: expected LAT,LON,ALT, got '{text}'"));
         }
         let num = |i: usize, what: &str| -> Result<f64, String> {
-            parts[i].parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| format!("--home: {what} '{}' is not a number", parts[i]))
+            parts[i]
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| format!("--home: {what} '{}' is not a number", parts[i]))
         };
         let (lat, lon, alt) = (num(0, "latitude")?, num(1, "longitude")?, num(2, "altitude")?);
         if lat.abs() > 89.0 || lon.abs() > 180.0 || alt.abs() > 20_000.0 {
@@ -270,7 +274,15 @@ impl Commander {
     }
 
     /// A request from a client. `sim_s` is simulated time, `link_s` the wall clock.
-    pub fn handle(&mut self, sim_s: f64, link_s: f64, from: Client, inbound: Inbound, view: &View, out: &mut Vec<Reply>) {
+    pub fn handle(
+        &mut self,
+        sim_s: f64,
+        link_s: f64,
+        from: Client,
+        inbound: Inbound,
+        view: &View,
+        out: &mut Vec<Reply>,
+    ) {
         match inbound {
             Inbound::Heartbeat { mav_type } => {
                 if mav_type == codec::MAV_TYPE_GCS {
@@ -337,9 +349,18 @@ impl Commander {
 
     /// Answers a resent command (same sender, same command and params) with the first result
     /// instead of acting twice.
-    fn command_with_resend(&mut self, sim_s: f64, from: Client, cmd: &CommandIn, view: &View, out: &mut Vec<Reply>) -> u8 {
+    fn command_with_resend(
+        &mut self,
+        sim_s: f64,
+        from: Client,
+        cmd: &CommandIn,
+        view: &View,
+        out: &mut Vec<Reply>,
+    ) -> u8 {
         if let Some((c, last, res, t)) = &self.last_command {
-            let same = *c == from && last.command == cmd.command && last.params.iter().zip(cmd.params).all(|(a, b)| a.to_bits() == b.to_bits());
+            let same = *c == from
+                && last.command == cmd.command
+                && last.params.iter().zip(cmd.params).all(|(a, b)| a.to_bits() == b.to_bits());
             if same && cmd.confirmation > last.confirmation && sim_s - t < 5.0 {
                 return *res;
             }
@@ -373,11 +394,22 @@ impl Commander {
                     out.push(text(MavSeverity::MAV_SEVERITY_CRITICAL, "Takeoff denied: disarmed"));
                     return result::TEMPORARILY_REJECTED;
                 }
-                let alt_amsl = if p[6].is_finite() { p[6] } else { self.home.alt_amsl_m - self.home_n_m.z + self.p("MIS_TAKEOFF_ALT") };
-                let alt_amsl = if cmd.frame.is_some_and(|f| matches!(f, 3 | 6 | 10 | 11)) && p[6].is_finite() { self.home.alt_amsl_m + p[6] } else { alt_amsl };
+                let alt_amsl = if p[6].is_finite() {
+                    p[6]
+                } else {
+                    self.home.alt_amsl_m - self.home_n_m.z + self.p("MIS_TAKEOFF_ALT")
+                };
+                let alt_amsl = if cmd.frame.is_some_and(|f| matches!(f, 3 | 6 | 10 | 11)) && p[6].is_finite() {
+                    self.home.alt_amsl_m + p[6]
+                } else {
+                    alt_amsl
+                };
                 let goal_z = -(alt_amsl - self.home.alt_amsl_m);
                 if !(goal_z.is_finite() && goal_z < -0.5 && goal_z > -1000.0) {
-                    out.push(text(MavSeverity::MAV_SEVERITY_CRITICAL, "Takeoff denied: altitude below 0.5 m or absurd"));
+                    out.push(text(
+                        MavSeverity::MAV_SEVERITY_CRITICAL,
+                        "Takeoff denied: altitude below 0.5 m or absurd",
+                    ));
                     return result::DENIED;
                 }
                 let yaw = if p[3].is_finite() { p[3].to_radians() } else { view.yaw_rad };
@@ -450,7 +482,12 @@ impl Commander {
                     self.set_home(lat, lon, alt, view);
                 } else {
                     let (lat, lon) = cmd.lat_lon_deg();
-                    if !(lat.is_finite() && lon.is_finite() && p[6].is_finite() && lat.abs() <= 90.0 && lon.abs() <= 180.0) {
+                    if !(lat.is_finite()
+                        && lon.is_finite()
+                        && p[6].is_finite()
+                        && lat.abs() <= 90.0
+                        && lon.abs() <= 180.0)
+                    {
                         return result::DENIED;
                     }
                     self.set_home(lat, lon, p[6], view);
@@ -577,7 +614,8 @@ impl Commander {
             FlightMode::Offboard => self.nav = Nav::Offboard,
             FlightMode::Mission => {
                 if self.mission_run.finished || self.mission_run.current >= self.mission.items.len() {
-                    self.mission_run = MissionRun { current: 0, hold_until_s: None, reached_sent: false, finished: false };
+                    self.mission_run =
+                        MissionRun { current: 0, hold_until_s: None, reached_sent: false, finished: false };
                 }
                 self.jump_counts.clear();
                 self.start_mission_item(sim_s, view, out);
@@ -650,7 +688,9 @@ impl Commander {
                 let v = v.map(|v| self.clamp_velocity(v));
                 self.offboard = Some(Offboard { received_s: sim_s, p_n_m: p, v_n_mps: v, yaw, type_mask: t.type_mask });
             }
-            Err(why) => out.push(text(MavSeverity::MAV_SEVERITY_WARNING, &format!("Offboard setpoint rejected: {why}"))),
+            Err(why) => {
+                out.push(text(MavSeverity::MAV_SEVERITY_WARNING, &format!("Offboard setpoint rejected: {why}")))
+            }
         }
     }
 
@@ -727,7 +767,11 @@ impl Commander {
             }
             16 | 17 | 19 => {
                 let goal = self.item_position(&item, here);
-                let yaw = if item.params[3].is_finite() { wrap_pi(f64::from(item.params[3]).to_radians()) } else { view.yaw_rad };
+                let yaw = if item.params[3].is_finite() {
+                    wrap_pi(f64::from(item.params[3]).to_radians())
+                } else {
+                    view.yaw_rad
+                };
                 let start = match self.nav {
                     Nav::Hold { approach, .. } | Nav::Climb { approach, .. } => approach.carrot_n_m,
                     _ => here,
@@ -736,12 +780,18 @@ impl Commander {
             }
             21 => {
                 let goal = self.item_position(&item, here);
-                self.nav = Nav::Hold { approach: Approach::new(here, Vec3::new(goal.x, goal.y, here.z), self.cruise()), yaw_rad: view.yaw_rad };
+                self.nav = Nav::Hold {
+                    approach: Approach::new(here, Vec3::new(goal.x, goal.y, here.z), self.cruise()),
+                    yaw_rad: view.yaw_rad,
+                };
             }
             20 => {
                 self.return_phase = ReturnPhase::Climb;
                 let alt = (-here.z).max(-self.home_n_m.z + self.p("RTL_RETURN_ALT"));
-                self.nav = Nav::Climb { approach: Approach::new(here, Vec3::new(here.x, here.y, -alt), self.cruise()), yaw_rad: view.yaw_rad };
+                self.nav = Nav::Climb {
+                    approach: Approach::new(here, Vec3::new(here.x, here.y, -alt), self.cruise()),
+                    yaw_rad: view.yaw_rad,
+                };
             }
             93 => {
                 self.mission_run.hold_until_s = Some(sim_s + f64::from(item.params[0]).max(0.0));
@@ -826,12 +876,18 @@ impl Commander {
         }
         let accept_m = if item.params[1] > 0.0 { f64::from(item.params[1]) } else { self.p("NAV_ACC_RAD") };
         let reached = match item.command {
-            22 => matches!(self.nav, Nav::Climb { approach, .. } if (here.z - approach.goal_n_m.z).abs() < TAKEOFF_DONE_M),
-            16 | 19 => matches!(self.nav, Nav::Hold { approach, .. } if approach.carrot_n_m == approach.goal_n_m && (here - approach.goal_n_m).norm() <= accept_m),
+            22 => {
+                matches!(self.nav, Nav::Climb { approach, .. } if (here.z - approach.goal_n_m.z).abs() < TAKEOFF_DONE_M)
+            }
+            16 | 19 => {
+                matches!(self.nav, Nav::Hold { approach, .. } if approach.carrot_n_m == approach.goal_n_m && (here - approach.goal_n_m).norm() <= accept_m)
+            }
             17 => false,
             21 => {
                 if let Nav::Hold { approach, .. } = self.nav {
-                    if approach.carrot_n_m == approach.goal_n_m && (here - approach.goal_n_m).norm() <= accept_m.max(0.5) {
+                    if approach.carrot_n_m == approach.goal_n_m
+                        && (here - approach.goal_n_m).norm() <= accept_m.max(0.5)
+                    {
                         self.start_descent(view, approach.goal_n_m);
                     }
                 }
@@ -919,7 +975,10 @@ impl Commander {
             Nav::Offboard => {
                 let Some(o) = self.offboard else { return Target::Idle };
                 let yaw = o.yaw.unwrap_or(Yaw::Angle(view.yaw_rad));
-                if self.landed && o.p_n_m.is_none_or(|p| p.z > view.p_n_m.z - 0.05) && o.v_n_mps.is_none_or(|v| v.z >= 0.0) {
+                if self.landed
+                    && o.p_n_m.is_none_or(|p| p.z > view.p_n_m.z - 0.05)
+                    && o.v_n_mps.is_none_or(|v| v.z >= 0.0)
+                {
                     return Target::Idle;
                 }
                 Target::Fly { p_n_m: o.p_n_m, v_n_mps: o.v_n_mps, yaw }
@@ -938,7 +997,8 @@ impl Commander {
                 let tko = self.p("MPC_TKO_SPEED").min(up);
                 let (p, v) = approach.step(dt_s, if self.mode == FlightMode::Return { up } else { tko }, down);
                 self.nav = Nav::Climb { approach, yaw_rad };
-                let done = (view.p_n_m.z - approach.goal_n_m.z).abs() < TAKEOFF_DONE_M && approach.carrot_n_m == approach.goal_n_m;
+                let done = (view.p_n_m.z - approach.goal_n_m.z).abs() < TAKEOFF_DONE_M
+                    && approach.carrot_n_m == approach.goal_n_m;
                 if done {
                     self.climb_done(sim_s, view, approach, yaw_rad, out);
                 }
@@ -958,7 +1018,8 @@ impl Commander {
             FlightMode::Takeoff => {
                 // PX4: after takeoff the vehicle holds (AUTO.LOITER).
                 self.mode = FlightMode::Hold;
-                self.nav = Nav::Hold { approach: Approach::new(approach.goal_n_m, approach.goal_n_m, self.cruise()), yaw_rad };
+                self.nav =
+                    Nav::Hold { approach: Approach::new(approach.goal_n_m, approach.goal_n_m, self.cruise()), yaw_rad };
             }
             FlightMode::Return => self.return_next(view, approach, out),
             FlightMode::Mission => {
@@ -1001,7 +1062,10 @@ impl Commander {
                 4 => FlightMode::Land,
                 _ => FlightMode::Hold,
             };
-            out.push(text(MavSeverity::MAV_SEVERITY_CRITICAL, &format!("Offboard signal lost: switching to {}", mode.name())));
+            out.push(text(
+                MavSeverity::MAV_SEVERITY_CRITICAL,
+                &format!("Offboard signal lost: switching to {}", mode.name()),
+            ));
             self.mode = mode;
             self.enter_mode(sim_s, mode, view, out);
         }
@@ -1016,7 +1080,10 @@ impl Commander {
                         3 => FlightMode::Land,
                         _ => FlightMode::Hold,
                     };
-                    out.push(text(MavSeverity::MAV_SEVERITY_CRITICAL, &format!("Failsafe: data link lost, {}", mode.name())));
+                    out.push(text(
+                        MavSeverity::MAV_SEVERITY_CRITICAL,
+                        &format!("Failsafe: data link lost, {}", mode.name()),
+                    ));
                     self.mode = mode;
                     self.enter_mode(sim_s, mode, view, out);
                 }
@@ -1072,7 +1139,9 @@ impl Commander {
         match self.nav {
             Nav::None => true,
             Nav::Hold { approach, .. } => approach.goal_n_m.z >= view.p_n_m.z - 0.05,
-            Nav::Offboard => self.offboard.is_none_or(|o| o.p_n_m.is_none_or(|p| p.z > view.p_n_m.z - 0.05) && o.v_n_mps.is_none_or(|v| v.z >= 0.0)),
+            Nav::Offboard => self.offboard.is_none_or(|o| {
+                o.p_n_m.is_none_or(|p| p.z > view.p_n_m.z - 0.05) && o.v_n_mps.is_none_or(|v| v.z >= 0.0)
+            }),
             _ => false,
         }
     }
@@ -1111,7 +1180,13 @@ impl Commander {
                 }
             }),
             Nav::Hold { approach, yaw_rad } | Nav::Climb { approach, yaw_rad } | Nav::Descend { approach, yaw_rad } => {
-                Some(PositionTargetOut { type_mask: 0b1101_1100_0000, p_n_m: approach.carrot_n_m, v_n_mps: Vec3::zeros(), yaw_rad, yaw_rate_radps: 0.0 })
+                Some(PositionTargetOut {
+                    type_mask: 0b1101_1100_0000,
+                    p_n_m: approach.carrot_n_m,
+                    v_n_mps: Vec3::zeros(),
+                    yaw_rad,
+                    yaw_rate_radps: 0.0,
+                })
             }
             Nav::None => None,
         }
@@ -1156,7 +1231,11 @@ fn interpret_setpoint(t: &PositionTarget, view: &View) -> Result<(Option<Vec3>, 
     let use_v = all_or_none(VEL, "velocity")?;
     let use_a = all_or_none(ACC, "acceleration")?;
     if !use_p && !use_v {
-        return Err(if use_a { "acceleration-only setpoints are not supported".into() } else { "no position or velocity given".into() });
+        return Err(if use_a {
+            "acceleration-only setpoints are not supported".into()
+        } else {
+            "no position or velocity given".into()
+        });
     }
     let finite = |v: &Vec3| v.iter().all(|c| c.is_finite());
     if use_p && (!finite(&t.p_m) || t.p_m.norm() > MAX_SETPOINT_M) {
@@ -1193,4 +1272,3 @@ fn interpret_setpoint(t: &PositionTarget, view: &View) -> Result<(Option<Vec3>, 
     }
     Ok((use_p.then_some(p), use_v.then_some(v), yaw))
 }
-

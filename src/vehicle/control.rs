@@ -113,8 +113,20 @@ impl Controller for CascadeController {
         config_leaves(self.cascade.config())
             .into_iter()
             .map(|(path, value)| {
-                let doc = if path[0] == "gains" { "autopilot PID gain (see airframes/README.md [autopilot])" } else { "autopilot limit (see airframes/README.md [autopilot])" };
-                Param { name: param_name(&path), kind: super::params::Kind::Real32, value, default: value, min: 0.0, max: 1e5, doc }
+                let doc = if path[0] == "gains" {
+                    "autopilot PID gain (see airframes/README.md [autopilot])"
+                } else {
+                    "autopilot limit (see airframes/README.md [autopilot])"
+                };
+                Param {
+                    name: param_name(&path),
+                    kind: super::params::Kind::Real32,
+                    value,
+                    default: value,
+                    min: 0.0,
+                    max: 1e5,
+                    doc,
+                }
             })
             .collect()
     }

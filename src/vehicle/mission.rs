@@ -3,8 +3,8 @@
 //! 1500 ms), at most 5 times, then cancel. The retry clock is passed in (`link_s`, the wall clock:
 //! it paces a conversation with a client that lives in wall time).
 
-use crate::link::codec::{self, mission_result, MissionItem};
 use super::reply::{Client, Reply};
+use crate::link::codec::{self, mission_result, MissionItem};
 
 /// The mission items the vehicle flies (multicopter subset of PX4).
 pub const SUPPORTED_ITEMS: [u16; 10] = [16, 17, 19, 20, 21, 22, 93, 177, 178, 115];
@@ -45,9 +45,19 @@ fn target(c: Client) -> (u8, u8) {
 
 impl MissionStore {
     /// MISSION_COUNT: start an upload (count 0 = clear).
-    pub fn on_count(&mut self, client: Client, count: u16, mission_type: u8, link_s: f64, out: &mut Vec<Reply>) -> Change {
+    pub fn on_count(
+        &mut self,
+        client: Client,
+        count: u16,
+        mission_type: u8,
+        link_s: f64,
+        out: &mut Vec<Reply>,
+    ) -> Change {
         if mission_type != 0 {
-            out.push(Reply::to(client, codec::mission_ack(mission_result::UNSUPPORTED, mission_type, 0, target(client))));
+            out.push(Reply::to(
+                client,
+                codec::mission_ack(mission_result::UNSUPPORTED, mission_type, 0, target(client)),
+            ));
             return Change::None;
         }
         if count > MAX_ITEMS {
@@ -58,7 +68,8 @@ impl MissionStore {
             self.upload = None;
             return self.clear(client, out);
         }
-        self.upload = Some(Upload { client, count, items: Vec::with_capacity(count.into()), last_request_s: link_s, retries: 0 });
+        self.upload =
+            Some(Upload { client, count, items: Vec::with_capacity(count.into()), last_request_s: link_s, retries: 0 });
         out.push(Reply::to(client, codec::mission_request_int(0, 0, target(client))));
         Change::None
     }
@@ -89,7 +100,10 @@ impl MissionStore {
             let up = self.upload.take().expect("upload in progress");
             self.items = up.items;
             self.opaque_id = self.opaque_id.wrapping_add(1).max(1);
-            out.push(Reply::to(client, codec::mission_ack(mission_result::ACCEPTED, 0, self.opaque_id, target(client))));
+            out.push(Reply::to(
+                client,
+                codec::mission_ack(mission_result::ACCEPTED, 0, self.opaque_id, target(client)),
+            ));
             return Change::Replaced;
         }
         out.push(Reply::to(client, codec::mission_request_int(up.items.len() as u16, 0, target(client))));
@@ -124,7 +138,10 @@ impl MissionStore {
     pub fn on_request(&self, client: Client, seq: u16, mission_type: u8, out: &mut Vec<Reply>) {
         match self.items.get(usize::from(seq)).filter(|_| mission_type == 0) {
             Some(item) => out.push(Reply::to(client, codec::mission_item_int(item, target(client)))),
-            None => out.push(Reply::to(client, codec::mission_ack(mission_result::INVALID_SEQUENCE, mission_type, 0, target(client)))),
+            None => out.push(Reply::to(
+                client,
+                codec::mission_ack(mission_result::INVALID_SEQUENCE, mission_type, 0, target(client)),
+            )),
         }
     }
 

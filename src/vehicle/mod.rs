@@ -56,7 +56,16 @@ impl Config {
             links.push(LinkSpec::parse(spec)?);
         }
         let signing_key = args.signing_key.as_deref().map(wire::parse_key).transpose().map_err(anyhow::Error::msg)?;
-        Ok(Config { airframe, speedup: args.speedup, sysid, home, links, signing_key, log: args.log.clone(), tlog: args.tlog.clone() })
+        Ok(Config {
+            airframe,
+            speedup: args.speedup,
+            sysid,
+            home,
+            links,
+            signing_key,
+            log: args.log.clone(),
+            tlog: args.tlog.clone(),
+        })
     }
 
     /// MAV_TYPE of the airframe (SPEC §9).
@@ -72,6 +81,7 @@ impl Config {
 /// `octosim run`.
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let config = Config::from_args(&args)?;
-    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().context("starting the tokio runtime")?;
+    let runtime =
+        tokio::runtime::Builder::new_current_thread().enable_all().build().context("starting the tokio runtime")?;
     runtime.block_on(runner::run(config))
 }

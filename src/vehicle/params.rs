@@ -38,7 +38,15 @@ impl Param {
         Param { name: name.into(), kind: Kind::Real32, value: default, default, min, max, doc }
     }
     pub fn int(name: &str, default: i32, min: i32, max: i32, doc: &'static str) -> Self {
-        Param { name: name.into(), kind: Kind::Int32, value: default.into(), default: default.into(), min: min.into(), max: max.into(), doc }
+        Param {
+            name: name.into(),
+            kind: Kind::Int32,
+            value: default.into(),
+            default: default.into(),
+            min: min.into(),
+            max: max.into(),
+            doc,
+        }
     }
 
     /// The value as it goes on the wire (bytewise for INT32).
@@ -77,7 +85,13 @@ impl Params {
     /// The PX4-named parameters; `sysid` is reported as MAV_SYS_ID.
     pub fn px4(sysid: u8) -> Vec<Param> {
         vec![
-            Param::real("MIS_TAKEOFF_ALT", 2.5, 0.0, 80.0, "m above home: takeoff altitude when NAV_TAKEOFF gives none"),
+            Param::real(
+                "MIS_TAKEOFF_ALT",
+                2.5,
+                0.0,
+                80.0,
+                "m above home: takeoff altitude when NAV_TAKEOFF gives none",
+            ),
             Param::real("MPC_TKO_SPEED", 1.5, 0.5, 5.0, "m/s: climb speed of takeoff"),
             Param::real("MPC_LAND_SPEED", 0.7, 0.2, 3.0, "m/s: descent speed of land"),
             Param::real("MPC_XY_CRUISE", 5.0, 0.5, 20.0, "m/s: horizontal speed of missions, go-to and return"),

@@ -32,4 +32,3 @@ impl Reply {
         Reply { dest: Dest::All, payload }
     }
 }
-

@@ -86,17 +86,26 @@ impl Sim {
         let commander = Commander::new(Params::new(list), config.home);
         let mut links = Vec::new();
         for (i, spec) in config.links.iter().enumerate() {
-            let mut link = Link::bind(spec.clone(), config.signing_key, i as u8).await.with_context(|| format!("link {}", i + 1))?;
-            link.streams = DEFAULT_RATES_HZ.iter().map(|&(message_id, hz)| Stream { message_id, interval_s: 1.0 / hz, next_s: 0.0 }).collect();
+            let mut link = Link::bind(spec.clone(), config.signing_key, i as u8)
+                .await
+                .with_context(|| format!("link {}", i + 1))?;
+            link.streams = DEFAULT_RATES_HZ
+                .iter()
+                .map(|&(message_id, hz)| Stream { message_id, interval_s: 1.0 / hz, next_s: 0.0 })
+                .collect();
             link.streams.push(Stream { message_id: id::HOME_POSITION, interval_s: HOME_INTERVAL_S, next_s: 0.0 });
             links.push(link);
         }
         let log = match &config.log {
-            Some(path) => Some(LogWriter::create(path, model.rotor_count).with_context(|| format!("--log {}", path.display()))?),
+            Some(path) => {
+                Some(LogWriter::create(path, model.rotor_count).with_context(|| format!("--log {}", path.display()))?)
+            }
             None => None,
         };
         let tlog = match &config.tlog {
-            Some(path) => Some(BufWriter::new(File::create(path).with_context(|| format!("--tlog {}", path.display()))?)),
+            Some(path) => {
+                Some(BufWriter::new(File::create(path).with_context(|| format!("--tlog {}", path.display()))?))
+            }
             None => None,
         };
         let state = State::at_rest(crate::math::Vec3::zeros(), 0.0, model.gear_height_m);
@@ -181,9 +190,24 @@ impl Sim {
                     eprintln!("octosim: physics step failed: {e}; vehicle reset to the ground");
                 }
                 let mut out = Vec::new();
-                self.commander.handle(sim_s, link_s, Client { peer: u64::MAX, sysid: 0, compid: 0 }, Inbound::Command(codec::CommandIn { command: 185, params: [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], frame: None, confirmation: 0 }), &view, &mut out);
+                self.commander.handle(
+                    sim_s,
+                    link_s,
+                    Client { peer: u64::MAX, sysid: 0, compid: 0 },
+                    Inbound::Command(codec::CommandIn {
+                        command: 185,
+                        params: [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                        frame: None,
+                        confirmation: 0,
+                    }),
+                    &view,
+                    &mut out,
+                );
                 self.replies.extend(out.into_iter().filter(|r| r.dest == Dest::All));
-                self.replies.push(Reply::all(codec::statustext(MavSeverity::MAV_SEVERITY_EMERGENCY, "Physics diverged: vehicle reset")));
+                self.replies.push(Reply::all(codec::statustext(
+                    MavSeverity::MAV_SEVERITY_EMERGENCY,
+                    "Physics diverged: vehicle reset",
+                )));
                 let p = self.state.p_n_m;
                 let p = if p.iter().all(|c| c.is_finite()) { p } else { crate::math::Vec3::zeros() };
                 self.state = State::at_rest(crate::math::Vec3::new(p.x, p.y, 0.0), 0.0, self.model.gear_height_m);
@@ -249,7 +273,10 @@ impl Sim {
 
     fn streams(&mut self) {
         let sim_s = self.sim_s();
-        let due = self.links.iter().any(|l| l.has_peers() && l.streams.iter().any(|s| s.interval_s > 0.0 && s.next_s <= sim_s));
+        let due = self
+            .links
+            .iter()
+            .any(|l| l.has_peers() && l.streams.iter().any(|s| s.interval_s > 0.0 && s.next_s <= sim_s));
         if !due {
             return;
         }
@@ -268,7 +295,8 @@ impl Sim {
                 // Catch up without bursts: the next one is due one interval after now.
                 let next = (stream.next_s + stream.interval_s).max(sim_s + stream.interval_s * 0.5);
                 self.links[li].streams[si].next_s = next;
-                let payload = built.entry(stream.message_id).or_insert_with(|| codec::stream_payload(stream.message_id, &snap));
+                let payload =
+                    built.entry(stream.message_id).or_insert_with(|| codec::stream_payload(stream.message_id, &snap));
                 if let Some(payload) = payload {
                     let bytes = self.links[li].broadcast(self.sender, payload, now);
                     if li == 0 {
@@ -350,7 +378,9 @@ impl Sim {
             if frame.system_id == self.sender.system_id && frame.component_id == self.sender.component_id {
                 continue; // our own echo (a loop in someone's router)
             }
-            let Some(inbound) = codec::decode(&frame, self.sender.system_id, self.sender.component_id) else { continue };
+            let Some(inbound) = codec::decode(&frame, self.sender.system_id, self.sender.component_id) else {
+                continue;
+            };
             let client = Client { peer, sysid: frame.system_id, compid: frame.component_id };
             self.on_inbound(client, link, inbound);
         }
@@ -367,7 +397,10 @@ impl Sim {
         match inbound {
             Inbound::ParamRequestList => {
                 for (i, p) in params.all().iter().enumerate() {
-                    out.push(Reply::to(from, codec::param_value(&p.name, p.wire_value(), p.kind.mav_type(), count, i as u16)));
+                    out.push(Reply::to(
+                        from,
+                        codec::param_value(&p.name, p.wire_value(), p.kind.mav_type(), count, i as u16),
+                    ));
                 }
             }
             Inbound::ParamRequestRead { name, index } => {
@@ -378,18 +411,30 @@ impl Sim {
                 match found {
                     Some(i) => {
                         let p = &params.all()[i];
-                        out.push(Reply::to(from, codec::param_value(&p.name, p.wire_value(), p.kind.mav_type(), count, i as u16)));
+                        out.push(Reply::to(
+                            from,
+                            codec::param_value(&p.name, p.wire_value(), p.kind.mav_type(), count, i as u16),
+                        ));
                     }
                     None => out.push(Reply::to(
                         from,
-                        codec::statustext(MavSeverity::MAV_SEVERITY_WARNING, &format!("Unknown parameter {}", name.unwrap_or_else(|| index.to_string()))),
+                        codec::statustext(
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            &format!("Unknown parameter {}", name.unwrap_or_else(|| index.to_string())),
+                        ),
                     )),
                 }
             }
             Inbound::ParamSet { name, value, param_type } => self.param_set(&name, value, param_type),
-            Inbound::Ping { seq, time_usec } => out.push(Reply::to(from, codec::ping_reply(seq, time_usec, (from.sysid, from.compid)))),
-            Inbound::Timesync { ts1, .. } => out.push(Reply::to(from, codec::timesync_reply((sim_s * 1e9) as i64, ts1, (from.sysid, from.compid)))),
-            Inbound::Command(cmd) if matches!(cmd.command, 510 | 511 | 512 | 519 | 520 | 410) => self.link_command(from, link, &cmd),
+            Inbound::Ping { seq, time_usec } => {
+                out.push(Reply::to(from, codec::ping_reply(seq, time_usec, (from.sysid, from.compid))))
+            }
+            Inbound::Timesync { ts1, .. } => {
+                out.push(Reply::to(from, codec::timesync_reply((sim_s * 1e9) as i64, ts1, (from.sysid, from.compid))))
+            }
+            Inbound::Command(cmd) if matches!(cmd.command, 510 | 511 | 512 | 519 | 520 | 410) => {
+                self.link_command(from, link, &cmd)
+            }
             other => self.commander.handle(sim_s, link_s, from, other, &view, &mut self.replies),
         }
     }
@@ -419,14 +464,26 @@ impl Sim {
         match result {
             Ok(i) => {
                 let p = &params.all()[i];
-                self.replies.push(Reply::all(codec::param_value(&p.name, p.wire_value(), p.kind.mav_type(), params.len() as u16, i as u16)));
+                self.replies.push(Reply::all(codec::param_value(
+                    &p.name,
+                    p.wire_value(),
+                    p.kind.mav_type(),
+                    params.len() as u16,
+                    i as u16,
+                )));
             }
             Err(why) => {
                 self.replies.push(Reply::all(codec::statustext(MavSeverity::MAV_SEVERITY_ERROR, &why)));
                 // Echo the current value so the client sees the set did not happen.
                 if let Some(i) = params.index_of(name) {
                     let p = &params.all()[i];
-                    self.replies.push(Reply::all(codec::param_value(&p.name, p.wire_value(), p.kind.mav_type(), params.len() as u16, i as u16)));
+                    self.replies.push(Reply::all(codec::param_value(
+                        &p.name,
+                        p.wire_value(),
+                        p.kind.mav_type(),
+                        params.len() as u16,
+                        i as u16,
+                    )));
                 }
             }
         }
@@ -544,7 +601,9 @@ pub async fn run(config: Config) -> anyhow::Result<()> {
                 match socket.recv_from(&mut buf).await {
                     Ok((n, addr)) => {
                         // A full queue means a flood: drop rather than stall the simulation.
-                        if let Err(tokio::sync::mpsc::error::TrySendError::Closed(_)) = tx.try_send((i, addr, buf[..n].to_vec())) {
+                        if let Err(tokio::sync::mpsc::error::TrySendError::Closed(_)) =
+                            tx.try_send((i, addr, buf[..n].to_vec()))
+                        {
                             break;
                         }
                     }
@@ -554,7 +613,8 @@ pub async fn run(config: Config) -> anyhow::Result<()> {
         });
     }
     drop(tx);
-    let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).context("installing the SIGTERM handler")?;
+    let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        .context("installing the SIGTERM handler")?;
     let ctrl_c = tokio::signal::ctrl_c();
     tokio::pin!(ctrl_c);
     eprintln!(

@@ -1,0 +1,184 @@
+//! The MAVLink surface through the real binary and the real clients (pymavlink, MAVSDK 4.x,
+//! MAVProxy) over loopback. `OCTOSIM_PYTHON` must point at a Python with the pinned packages of
+//! `tests/clients/requirements.txt` (`scripts/test.sh` creates it); without it these tests fail.
+//!
+//! Each test runs its own vehicle with a distinct `--instance` (ports 14540+N, 14580+N, 18570+N;
+//! N = 101..) and, where it needs one, its own `--link` port (14700+), so they run in parallel.
+
+use crate::common::{octosim, repo_path, temp_dir};
+use std::path::PathBuf;
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// The Python of the client venv, or a failure that says how to get one.
+fn python() -> PathBuf {
+    match std::env::var_os("OCTOSIM_PYTHON") {
+        Some(p) if !p.is_empty() => PathBuf::from(p),
+        _ => panic!(
+            "OCTOSIM_PYTHON is not set: the MAVLink tests drive the vehicle with pymavlink 2.4.50, mavsdk 4.1.0 and \
+             MAVProxy 1.8.75. Run `bash scripts/test.sh` (it creates .venv and sets it), or \
+             `python3 -m venv .venv && .venv/bin/pip install -r tests/clients/requirements.txt && \
+             export OCTOSIM_PYTHON=$PWD/.venv/bin/python`"
+        ),
+    }
+}
+
+/// A running vehicle, stopped (SIGINT, as Ctrl-C) when dropped.
+struct Vehicle {
+    child: Child,
+    instance: u16,
+}
+
+impl Vehicle {
+    fn start(instance: u16, speedup: f64, extra: &[&str]) -> Vehicle {
+        let child = octosim()
+            .args(["run", "--instance", &instance.to_string(), "--speedup", &speedup.to_string()])
+            .args(extra)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("octosim starts");
+        Vehicle { child, instance }
+    }
+
+    /// The API link's remote port (where a client listens).
+    fn api_port(&self) -> u16 {
+        14540 + self.instance
+    }
+
+    fn sysid(&self) -> u16 {
+        self.instance + 1
+    }
+
+    /// Ctrl-C, then the exit status and stderr.
+    fn stop(mut self) -> (std::process::ExitStatus, String) {
+        interrupt(&self.child);
+        let status =
+            wait_deadline(&mut self.child, Duration::from_secs(10)).expect("octosim exits within 10 s of SIGINT");
+        let mut err = String::new();
+        if let Some(mut e) = self.child.stderr.take() {
+            use std::io::Read;
+            let _ = e.read_to_string(&mut err);
+        }
+        (status, err)
+    }
+}
+
+impl Drop for Vehicle {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn interrupt(child: &Child) {
+    let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
+}
+
+fn wait_deadline(child: &mut Child, limit: Duration) -> Option<std::process::ExitStatus> {
+    let deadline = Instant::now() + limit;
+    while Instant::now() < deadline {
+        if let Ok(Some(status)) = child.try_wait() {
+            return Some(status);
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    None
+}
+
+/// Runs `tests/clients/<script>` with `args`; kills it at `limit`. Returns its output.
+fn client(script: &str, args: &[String], limit: Duration) -> Output {
+    let mut child = Command::new(python())
+        .arg(repo_path("tests/clients").join(script))
+        .args(args)
+        .current_dir(repo_path("tests/clients"))
+        .env("PYTHONUNBUFFERED", "1")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("running {script} with OCTOSIM_PYTHON: {e}"));
+    if wait_deadline(&mut child, limit).is_none() {
+        let _ = child.kill();
+    }
+    child.wait_with_output().expect("client output")
+}
+
+/// Runs a client script against `vehicle` and asserts it passed.
+fn assert_client_passes(script: &str, vehicle: &Vehicle, speedup: f64, extra: &[String], limit: Duration) -> String {
+    let mut args = vec![
+        "--port".to_string(),
+        vehicle.api_port().to_string(),
+        "--sysid".to_string(),
+        vehicle.sysid().to_string(),
+        "--speedup".to_string(),
+        speedup.to_string(),
+    ];
+    args.extend_from_slice(extra);
+    let out = client(script, &args, limit);
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let tail: String =
+        stderr.lines().rev().take(15).collect::<Vec<_>>().into_iter().rev().collect::<Vec<_>>().join("\n");
+    assert!(
+        out.status.success() && stdout.contains("PASS"),
+        "{script} failed ({}):\n{stdout}\n--- stderr (tail) ---\n{tail}",
+        out.status
+    );
+    stdout
+}
+
+#[test]
+fn pymavlink_discovery_commands_params_missions_modes() {
+    let speedup = 5.0;
+    let v = Vehicle::start(101, speedup, &[]);
+    assert_client_passes("pymavlink_protocol.py", &v, speedup, &[], Duration::from_secs(60));
+    let (status, _) = v.stop();
+    assert!(status.success(), "{status}");
+}
+
+#[test]
+fn mavsdk_flies_takeoff_offboard_mission_land() {
+    let speedup = 10.0;
+    let v = Vehicle::start(102, speedup, &[]);
+    assert_client_passes("mavsdk_flight.py", &v, speedup, &[], Duration::from_secs(90));
+}
+
+#[test]
+fn invalid_run_arguments_are_one_clear_line() {
+    for (args, needle) in [
+        (vec!["run", "--sysid", "300"], "--sysid 300"),
+        (vec!["run", "--signing-key", "abcd"], "64 hex digits"),
+        (vec!["run", "--home", "47.3,8.5"], "LAT,LON,ALT"),
+        (vec!["run", "--link", "serial:/dev/ttyS0"], "unknown link kind"),
+        (vec!["run", "--speedup", "0"], "--speedup"),
+    ] {
+        let out = octosim().args(&args).output().unwrap();
+        assert!(!out.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.lines().count(), 1, "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn ctrl_c_flushes_the_csv_log_and_a_tlog_mavlogdump_reads() {
+    let dir = temp_dir("logs");
+    let (csv, tlog) = (dir.join("flight.csv"), dir.join("flight.tlog"));
+    let v = Vehicle::start(103, 20.0, &["--log", csv.to_str().unwrap(), "--tlog", tlog.to_str().unwrap()]);
+    std::thread::sleep(Duration::from_millis(600));
+    let (status, stderr) = v.stop();
+    assert!(status.success(), "{status}: {stderr}");
+    let log = octosim::flightlog::FlightLog::read(&csv, 8).expect("the CSV log parses");
+    assert!(log.samples.len() > 1000, "{} samples", log.samples.len());
+    let dt = log.samples[1].t_s - log.samples[0].t_s;
+    assert!((dt - 0.001).abs() < 1e-9, "1 kHz samples, got dt {dt}");
+    let dump = Command::new(python())
+        .args(["-m", "pymavlink.tools.mavlogdump", "--types", "HEARTBEAT", tlog.to_str().unwrap()])
+        .output()
+        .expect("mavlogdump runs");
+    let text = String::from_utf8_lossy(&dump.stdout);
+    assert!(dump.status.success(), "{}", String::from_utf8_lossy(&dump.stderr));
+    let heartbeats = text.lines().filter(|l| l.contains("HEARTBEAT")).count();
+    // ~0.6 s wall at 20x = ~12 s simulated: about 12 heartbeats at 1 Hz.
+    assert!((5..=40).contains(&heartbeats), "{heartbeats} heartbeats in the tlog:\n{text}");
+}
