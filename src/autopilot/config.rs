@@ -111,7 +111,7 @@ impl Default for Limits {
             max_accel_xy_mps2: 3.0,
             max_accel_up_mps2: 4.0,
             max_accel_down_mps2: 3.0,
-            approach_gain_per_s: 1.0,
+            approach_gain_per_s: 2.0,
             yaw_approach_gain_per_s: 3.0,
             max_position_error_m: 2.0,
             max_yaw_error_deg: 10.0,

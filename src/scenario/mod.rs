@@ -1,6 +1,445 @@
-//! The paper's experiments. Being built in issue 3.
+//! The paper's experiments (Section 4.2-4.3) as headless closed-loop flights: a scenario is a
+//! piecewise-linear path of position and yaw setpoints over time, flown by the cascade autopilot on
+//! the physics model. `fly` is pure (no IO) and returns the samples and the summary numbers; `run`
+//! is `octosim scenario`: it writes the SPEC §6 log, the SVG figures and `summary.json`.
+//!
+//! The paper gives no exact ramps; the ones chosen here are fixed and stated in
+//! `docs/autopilot.md`:
+//! - **exp1**: start on the ground at the origin; from t = 0 hold 3 m altitude while x and y follow
+//!   linear ramps, x = 0.4·t m, y = 0.2·t m (0.45 m/s along the path), no yaw, for 50 s.
+//! - **exp2**: exp1 until t = 21 s; then a step of the y setpoint by −4 m (opposite to the current
+//!   flight) after which y ramps back at −0.2 m/s, while x keeps its ramp; from 21 s to 41 s the
+//!   yaw setpoint turns 0 → 180° (9°/s), then holds.
 
-/// `octosim scenario`.
-pub fn run(_args: &crate::cli::ScenarioArgs) -> anyhow::Result<()> {
-    anyhow::bail!("scenarios are not built yet (issue 3)")
+mod plots;
+
+use crate::autopilot::{AutopilotConfig, Cascade, Estimate, Setpoint, YawSetpoint};
+use crate::flightlog::{LogWriter, Sample};
+use crate::math::{euler_rpy, wrap_pi, Vec3};
+use crate::physics::sensors::{Reading, SensorNoise, Sensors};
+use crate::physics::{step, Inputs, Model, State, StepError, MAX_ROTORS};
+use serde::{Deserialize, Serialize};
+
+/// The battery voltage the scenarios fly with (V_ref of the Falcon V5: no sag).
+pub const SCENARIO_VBAT_V: f64 = 16.0;
+
+/// One corner of a scenario's setpoint path: at `t_s`, position `p_n_m` (NED, m) and heading
+/// `yaw_rad` (unwrapped: 2π is a whole turn). Between corners the setpoint moves linearly; two
+/// corners at the same time make a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Waypoint {
+    pub t_s: f64,
+    pub p_n_m: Vec3,
+    pub yaw_rad: f64,
 }
+
+/// A closed-loop flight to fly.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    pub name: String,
+    pub duration_s: f64,
+    /// Physics (and autopilot) step, s.
+    pub dt_s: f64,
+    /// Start position (on the ground when z ≥ −h_gear) and heading.
+    pub start_p_n_m: Vec3,
+    pub start_yaw_rad: f64,
+    /// Rotor speed limit for this flight, rad/s (the paper's experiments: 1200), if it overrides
+    /// the airframe's.
+    pub rotor_limit_radps: Option<f64>,
+    /// At least one; sorted by time.
+    pub waypoints: Vec<Waypoint>,
+    /// Tracking errors count from this time on (after the take-off), s.
+    pub error_window_start_s: f64,
+}
+
+/// The setpoint a scenario gives at one time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathPoint {
+    pub p_n_m: Vec3,
+    /// Slope of the path (the velocity feed-forward), m/s.
+    pub v_n_mps: Vec3,
+    /// Heading, wrapped to (−π, π].
+    pub yaw_rad: f64,
+}
+
+impl PathPoint {
+    /// The autopilot setpoint: position with velocity feed-forward, heading.
+    pub fn setpoint(&self) -> Setpoint {
+        Setpoint {
+            position_n_m: Some(self.p_n_m),
+            velocity_n_mps: Some(self.v_n_mps),
+            yaw: YawSetpoint::Angle(self.yaw_rad),
+        }
+    }
+}
+
+const EXPERIMENT_ALTITUDE_M: f64 = 3.0;
+
+impl Scenario {
+    /// The names `by_name` knows.
+    pub const NAMES: [&'static str; 2] = ["exp1", "exp2"];
+
+    pub fn by_name(name: &str) -> Option<Self> {
+        match name {
+            "exp1" => Some(Self::exp1()),
+            "exp2" => Some(Self::exp2()),
+            _ => None,
+        }
+    }
+
+    /// Experiment 1 (Section 4.2): 3 m altitude, linear ramps in x and y, no yaw, 50 s.
+    pub fn exp1() -> Self {
+        let z = -EXPERIMENT_ALTITUDE_M;
+        Scenario {
+            name: "exp1".into(),
+            duration_s: 50.0,
+            dt_s: 1e-3,
+            start_p_n_m: Vec3::zeros(),
+            start_yaw_rad: 0.0,
+            rotor_limit_radps: Some(1200.0),
+            waypoints: vec![
+                Waypoint { t_s: 0.0, p_n_m: Vec3::new(0.0, 0.0, z), yaw_rad: 0.0 },
+                Waypoint { t_s: 50.0, p_n_m: Vec3::new(20.0, 10.0, z), yaw_rad: 0.0 },
+            ],
+            error_window_start_s: 5.0,
+        }
+    }
+
+    /// Experiment 2 (Section 4.3): exp1, then at 21 s a −4 m step of y and a reversed y ramp, and
+    /// a yaw turn of 180° from 21 s to 41 s.
+    pub fn exp2() -> Self {
+        let z = -EXPERIMENT_ALTITUDE_M;
+        let ramp = |t: f64| Vec3::new(0.4 * t, 0.2 * t, z);
+        let after_step = |t: f64| Vec3::new(0.4 * t, 0.2 * 21.0 - 4.0 - 0.2 * (t - 21.0), z);
+        let pi = std::f64::consts::PI;
+        Scenario {
+            name: "exp2".into(),
+            waypoints: vec![
+                Waypoint { t_s: 0.0, p_n_m: ramp(0.0), yaw_rad: 0.0 },
+                Waypoint { t_s: 21.0, p_n_m: ramp(21.0), yaw_rad: 0.0 },
+                Waypoint { t_s: 21.0, p_n_m: after_step(21.0), yaw_rad: 0.0 },
+                Waypoint { t_s: 41.0, p_n_m: after_step(41.0), yaw_rad: pi },
+                Waypoint { t_s: 50.0, p_n_m: after_step(50.0), yaw_rad: pi },
+            ],
+            ..Self::exp1()
+        }
+    }
+
+    /// The setpoint at time `t_s` (held before the first and after the last corner; at a step, the
+    /// later corner).
+    pub fn path_at(&self, t_s: f64) -> PathPoint {
+        let w = &self.waypoints;
+        let hold = |p: &Waypoint| PathPoint { p_n_m: p.p_n_m, v_n_mps: Vec3::zeros(), yaw_rad: wrap_pi(p.yaw_rad) };
+        if t_s < w[0].t_s {
+            return hold(&w[0]);
+        }
+        // The last segment that starts at or before t.
+        let Some(i) = (0..w.len() - 1).rev().find(|&i| w[i].t_s <= t_s && t_s < w[i + 1].t_s) else {
+            return hold(&w[w.len() - 1]);
+        };
+        let (a, b) = (&w[i], &w[i + 1]);
+        let span = b.t_s - a.t_s;
+        let f = (t_s - a.t_s) / span;
+        PathPoint {
+            p_n_m: a.p_n_m + (b.p_n_m - a.p_n_m) * f,
+            v_n_mps: (b.p_n_m - a.p_n_m) / span,
+            yaw_rad: wrap_pi(a.yaw_rad + (b.yaw_rad - a.yaw_rad) * f),
+        }
+    }
+
+    fn check(&self) -> Result<(), ScenarioError> {
+        let bad = |message: String| Err(ScenarioError::Invalid { scenario: self.name.clone(), message });
+        if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
+            return bad(format!("duration {} s is not positive", self.duration_s));
+        }
+        if !(self.dt_s.is_finite() && self.dt_s > 0.0 && self.dt_s <= self.duration_s) {
+            return bad(format!("time step {} s is not in (0, duration]", self.dt_s));
+        }
+        if self.waypoints.is_empty() {
+            return bad("no waypoints".into());
+        }
+        if self.waypoints.windows(2).any(|p| p[1].t_s < p[0].t_s) {
+            return bad("waypoints are not sorted by time".into());
+        }
+        Ok(())
+    }
+}
+
+/// Why a flight could not be flown.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("scenario `{scenario}`: {message}")]
+    Invalid { scenario: String, message: String },
+    #[error("scenario `{scenario}`: {source}")]
+    Physics {
+        scenario: String,
+        #[source]
+        source: StepError,
+    },
+}
+
+/// What a flight looked like at one physics step (what observers of `simulate` see).
+#[derive(Debug, Clone, Copy)]
+pub struct StepView<'a> {
+    pub state: &'a State,
+    pub reading: &'a Reading,
+    pub path: &'a PathPoint,
+    pub command_radps: &'a [f64; MAX_ROTORS],
+}
+
+/// Flies `scenario` with the cascade at every physics step, calling `observe` before each step
+/// (and once at the end, `t = duration`). The autopilot sees the sensor reading (ideal when `noise`
+/// is the default). Pure and deterministic: same inputs, same calls, bit for bit.
+pub fn simulate(
+    model: &Model,
+    config: &AutopilotConfig,
+    scenario: &Scenario,
+    noise: SensorNoise,
+    seed: u64,
+    mut observe: impl FnMut(&StepView),
+) -> Result<(), ScenarioError> {
+    scenario.check()?;
+    let mut model = model.clone();
+    if let Some(limit) = scenario.rotor_limit_radps {
+        model.rotor_max_radps = limit;
+    }
+    let ideal = noise == SensorNoise::default();
+    let mut sensors = Sensors::new(noise, seed);
+    let mut cascade = Cascade::new(&model, config);
+    let mut state = State::at_rest(scenario.start_p_n_m, scenario.start_yaw_rad, model.gear_height_m);
+    let steps = (scenario.duration_s / scenario.dt_s).round() as usize;
+    let mut inputs = Inputs { rotor_cmd_radps: [0.0; MAX_ROTORS], vbat_v: SCENARIO_VBAT_V };
+    for k in 0..=steps {
+        let t_s = k as f64 * scenario.dt_s;
+        state.t_s = t_s;
+        let reading = sensors.sample(&model, &state, &inputs);
+        let estimate = if ideal { Estimate::from_state(&state) } else { Estimate::from_reading(&reading) };
+        let path = scenario.path_at(t_s);
+        inputs.rotor_cmd_radps = cascade.update(&path.setpoint(), &estimate, scenario.dt_s);
+        observe(&StepView { state: &state, reading: &reading, path: &path, command_radps: &inputs.rotor_cmd_radps });
+        if k == steps {
+            break;
+        }
+        state = step(&model, &state, &inputs, scenario.dt_s)
+            .map_err(|source| ScenarioError::Physics { scenario: scenario.name.clone(), source })?;
+    }
+    Ok(())
+}
+
+/// The numbers of one flight (what `summary.json` holds).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub scenario: String,
+    pub duration_s: f64,
+    pub physics_dt_s: f64,
+    pub rotor_limit_radps: f64,
+    /// First time the altitude came within `altitude_tolerance_m` of the first setpoint's
+    /// altitude, s (the paper: about 3 s for 3 m); `null` if never.
+    pub time_to_altitude_s: Option<f64>,
+    pub target_altitude_m: f64,
+    pub altitude_tolerance_m: f64,
+    /// Tracking errors count from this time on, s.
+    pub error_window_start_s: f64,
+    /// RMS of setpoint − flown position per NED axis over the error window, m.
+    pub rmse_x_m: f64,
+    pub rmse_y_m: f64,
+    pub rmse_z_m: f64,
+    /// RMS of the wrapped heading error over the error window, deg.
+    pub rmse_yaw_deg: f64,
+    /// Largest tilt of the body z axis from vertical, deg.
+    pub peak_tilt_deg: f64,
+    /// Largest actual rotor speed, rad/s.
+    pub peak_rotor_speed_radps: f64,
+    /// Largest commanded rotor speed, rad/s.
+    pub peak_rotor_command_radps: f64,
+}
+
+/// A flown scenario: the log samples (SPEC §6) and the setpoint at each, and the numbers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Flight {
+    pub samples: Vec<Sample>,
+    /// The scenario's setpoint at each sample's time.
+    pub path: Vec<PathPoint>,
+    pub summary: Summary,
+}
+
+/// Running sums for the summary.
+struct Tally {
+    target_altitude_m: f64,
+    tolerance_m: f64,
+    time_to_altitude_s: Option<f64>,
+    window_start_s: f64,
+    count: usize,
+    sq: [f64; 4],
+    peak_tilt_deg: f64,
+    peak_speed: f64,
+    peak_command: f64,
+}
+
+impl Tally {
+    fn add(&mut self, v: &StepView, rotor_count: usize) {
+        let s = v.state;
+        if self.time_to_altitude_s.is_none() && (-s.p_n_m.z - self.target_altitude_m).abs() <= self.tolerance_m {
+            self.time_to_altitude_s = Some(s.t_s);
+        }
+        if s.t_s >= self.window_start_s {
+            let e = v.path.p_n_m - s.p_n_m;
+            let e_yaw = wrap_pi(v.path.yaw_rad - euler_rpy(&s.q_nb).z);
+            for (sq, e) in self.sq.iter_mut().zip([e.x, e.y, e.z, e_yaw]) {
+                *sq += e * e;
+            }
+            self.count += 1;
+        }
+        let z_b = s.q_nb.transform_vector(&Vec3::z());
+        self.peak_tilt_deg = self.peak_tilt_deg.max(z_b.z.clamp(-1.0, 1.0).acos().to_degrees());
+        for i in 0..rotor_count {
+            self.peak_speed = self.peak_speed.max(s.rotor_speed_radps[i]);
+            self.peak_command = self.peak_command.max(v.command_radps[i]);
+        }
+    }
+}
+
+/// Flies `scenario` and records samples at `log_rate_hz` (SPEC §6; ideal sensors when `noise` is
+/// the default, else the noisy readings the autopilot flew on).
+pub fn fly(
+    model: &Model,
+    config: &AutopilotConfig,
+    scenario: &Scenario,
+    noise: SensorNoise,
+    seed: u64,
+    log_rate_hz: f64,
+) -> Result<Flight, ScenarioError> {
+    if !(log_rate_hz.is_finite() && log_rate_hz > 0.0) {
+        return Err(ScenarioError::Invalid {
+            scenario: scenario.name.clone(),
+            message: format!("log rate {log_rate_hz} Hz is not positive"),
+        });
+    }
+    let ideal = noise == SensorNoise::default();
+    let every = ((1.0 / log_rate_hz) / scenario.dt_s).round().max(1.0) as usize;
+    let mut rotor_noise = Sensors::new(noise, seed ^ 0x9e37_79b9_7f4a_7c15);
+    let n = model.rotor_count;
+    let mut tally = Tally {
+        target_altitude_m: scenario.waypoints.first().map_or(0.0, |w| -w.p_n_m.z),
+        tolerance_m: 0.05,
+        time_to_altitude_s: None,
+        window_start_s: scenario.error_window_start_s,
+        count: 0,
+        sq: [0.0; 4],
+        peak_tilt_deg: 0.0,
+        peak_speed: 0.0,
+        peak_command: 0.0,
+    };
+    let (mut samples, mut path) = (Vec::new(), Vec::new());
+    let mut k = 0usize;
+    let mut logged_model = model.clone();
+    if let Some(limit) = scenario.rotor_limit_radps {
+        logged_model.rotor_max_radps = limit;
+    }
+    simulate(model, config, scenario, noise, seed, |v| {
+        tally.add(v, n);
+        if k.is_multiple_of(every) {
+            let command = &v.command_radps[..n];
+            samples.push(if ideal {
+                Sample::ideal(&logged_model, v.state, command, SCENARIO_VBAT_V)
+            } else {
+                let speeds = rotor_noise.rotor_speeds(&logged_model, v.state);
+                Sample::from_reading(v.reading, speeds, command, SCENARIO_VBAT_V)
+            });
+            path.push(*v.path);
+        }
+        k += 1;
+    })?;
+    let rms = |sq: f64| if tally.count == 0 { 0.0 } else { (sq / tally.count as f64).sqrt() };
+    let summary = Summary {
+        scenario: scenario.name.clone(),
+        duration_s: scenario.duration_s,
+        physics_dt_s: scenario.dt_s,
+        rotor_limit_radps: logged_model.rotor_max_radps,
+        time_to_altitude_s: tally.time_to_altitude_s,
+        target_altitude_m: tally.target_altitude_m,
+        altitude_tolerance_m: tally.tolerance_m,
+        error_window_start_s: scenario.error_window_start_s,
+        rmse_x_m: rms(tally.sq[0]),
+        rmse_y_m: rms(tally.sq[1]),
+        rmse_z_m: rms(tally.sq[2]),
+        rmse_yaw_deg: rms(tally.sq[3]).to_degrees(),
+        peak_tilt_deg: tally.peak_tilt_deg,
+        peak_rotor_speed_radps: tally.peak_speed,
+        peak_rotor_command_radps: tally.peak_command,
+    };
+    Ok(Flight { samples, path, summary })
+}
+
+/// The log rate of `octosim scenario`, Hz.
+pub const LOG_RATE_HZ: f64 = 200.0;
+
+/// `octosim scenario NAME --out DIR`: fly, write `log.csv`, the SVG figures and `summary.json`,
+/// print the numbers.
+pub fn run(args: &crate::cli::ScenarioArgs) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let scenario = Scenario::by_name(&args.name).with_context(|| {
+        format!("unknown scenario `{}` (expected one of: {})", args.name, Scenario::NAMES.join(", "))
+    })?;
+    let airframe = args.model.airframe()?;
+    let config = match &args.gains {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+            AutopilotConfig::from_toml_str(&text, &path.display().to_string())?
+        }
+        None => airframe.autopilot,
+    };
+    let model = airframe.model();
+    let flight = fly(&model, &config, &scenario, SensorNoise::default(), 0, LOG_RATE_HZ)?;
+    let dir = &args.out;
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    let log_path = dir.join("log.csv");
+    let mut log = LogWriter::create(&log_path, model.rotor_count)
+        .with_context(|| format!("{}: cannot create", log_path.display()))?;
+    for sample in &flight.samples {
+        log.write(sample).with_context(|| format!("{}: cannot write", log_path.display()))?;
+    }
+    log.flush().with_context(|| format!("{}: cannot write", log_path.display()))?;
+    let figures = plots::write_all(dir, &flight)?;
+    let summary_path = dir.join("summary.json");
+    let json = serde_json::to_string_pretty(&flight.summary)?;
+    std::fs::write(&summary_path, format!("{json}\n"))
+        .with_context(|| format!("{}: cannot write", summary_path.display()))?;
+    print_summary(&flight.summary);
+    println!(
+        "wrote {} ({} samples at {LOG_RATE_HZ} Hz), {}, {}",
+        log_path.display(),
+        flight.samples.len(),
+        summary_path.display(),
+        figures.join(", ")
+    );
+    Ok(())
+}
+
+fn print_summary(s: &Summary) {
+    println!(
+        "scenario {}: {} s at {} Hz physics, rotor limit {} rad/s",
+        s.scenario,
+        s.duration_s,
+        1.0 / s.physics_dt_s,
+        s.rotor_limit_radps
+    );
+    match s.time_to_altitude_s {
+        Some(t) => println!(
+            "  time to reach {} m (±{} m): {t:.2} s (paper: about 3 s)",
+            s.target_altitude_m, s.altitude_tolerance_m
+        ),
+        None => println!("  never reached {} m", s.target_altitude_m),
+    }
+    println!(
+        "  tracking RMSE from t = {} s: x {:.3} m, y {:.3} m, z {:.3} m, yaw {:.2} deg",
+        s.error_window_start_s, s.rmse_x_m, s.rmse_y_m, s.rmse_z_m, s.rmse_yaw_deg
+    );
+    println!(
+        "  peak tilt {:.1} deg, peak rotor speed {:.0} rad/s (command {:.0} rad/s)",
+        s.peak_tilt_deg, s.peak_rotor_speed_radps, s.peak_rotor_command_radps
+    );
+}
+
+#[cfg(test)]
+mod tests;
