@@ -5,3 +5,4 @@ mod cli;
 mod common;
 mod mavlink;
 mod purity;
+mod scenario;
