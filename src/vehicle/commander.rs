@@ -27,6 +27,8 @@ const FORCE_MAGIC: f64 = 21196.0;
 /// Largest offboard position accepted, m from the origin, and speed, m/s.
 const MAX_SETPOINT_M: f64 = 100_000.0;
 const MAX_SETPOINT_MPS: f64 = 100.0;
+/// Highest altitude above home a command may ask for, m.
+const MAX_ALTITUDE_M: f64 = 1000.0;
 /// Distance and speed within which a takeoff counts as complete.
 const TAKEOFF_DONE_M: f64 = 0.3;
 /// Time on the ground before a landing is confirmed, s.
@@ -220,6 +222,7 @@ pub struct Commander {
     /// Battery: armed time consumed, s.
     armed_time_s: f64,
     last_tick_s: f64,
+    rejection_text_s: f64,
 }
 
 impl Commander {
@@ -248,6 +251,7 @@ impl Commander {
             just_armed: false,
             armed_time_s: 0.0,
             last_tick_s: 0.0,
+            rejection_text_s: f64::NEG_INFINITY,
         }
     }
 
@@ -394,24 +398,27 @@ impl Commander {
                     out.push(text(MavSeverity::MAV_SEVERITY_CRITICAL, "Takeoff denied: disarmed"));
                     return result::TEMPORARILY_REJECTED;
                 }
-                let alt_amsl = if p[6].is_finite() {
-                    p[6]
+                // PX4: a requested altitude that is not above the vehicle means "the default".
+                let default_z = self.home_n_m.z - self.p("MIS_TAKEOFF_ALT");
+                let relative = cmd.frame.is_some_and(|f| matches!(f, 3 | 6 | 10 | 11));
+                let goal_z = if !p[6].is_finite() {
+                    default_z
                 } else {
-                    self.home.alt_amsl_m - self.home_n_m.z + self.p("MIS_TAKEOFF_ALT")
+                    let z = if relative { self.home_n_m.z - p[6] } else { -(p[6] - self.home.alt_amsl_m) };
+                    if !z.is_finite() || z < -MAX_ALTITUDE_M {
+                        out.push(text(MavSeverity::MAV_SEVERITY_CRITICAL, "Takeoff denied: altitude absurd"));
+                        return result::DENIED;
+                    }
+                    if z > view.p_n_m.z - 0.5 {
+                        out.push(text(
+                            MavSeverity::MAV_SEVERITY_INFO,
+                            "Takeoff altitude not above the vehicle: using MIS_TAKEOFF_ALT",
+                        ));
+                        default_z
+                    } else {
+                        z
+                    }
                 };
-                let alt_amsl = if cmd.frame.is_some_and(|f| matches!(f, 3 | 6 | 10 | 11)) && p[6].is_finite() {
-                    self.home.alt_amsl_m + p[6]
-                } else {
-                    alt_amsl
-                };
-                let goal_z = -(alt_amsl - self.home.alt_amsl_m);
-                if !(goal_z.is_finite() && goal_z < -0.5 && goal_z > -1000.0) {
-                    out.push(text(
-                        MavSeverity::MAV_SEVERITY_CRITICAL,
-                        "Takeoff denied: altitude below 0.5 m or absurd",
-                    ));
-                    return result::DENIED;
-                }
                 let yaw = if p[3].is_finite() { p[3].to_radians() } else { view.yaw_rad };
                 self.mode = FlightMode::Takeoff;
                 self.start_climb(view, goal_z, yaw);
@@ -688,9 +695,12 @@ impl Commander {
                 let v = v.map(|v| self.clamp_velocity(v));
                 self.offboard = Some(Offboard { received_s: sim_s, p_n_m: p, v_n_mps: v, yaw, type_mask: t.type_mask });
             }
-            Err(why) => {
-                out.push(text(MavSeverity::MAV_SEVERITY_WARNING, &format!("Offboard setpoint rejected: {why}")))
+            // At most one STATUSTEXT per second: a flood of bad setpoints must not become a flood.
+            Err(why) if sim_s - self.rejection_text_s >= 1.0 => {
+                self.rejection_text_s = sim_s;
+                out.push(text(MavSeverity::MAV_SEVERITY_WARNING, &format!("Offboard setpoint rejected: {why}")));
             }
+            Err(_) => {}
         }
     }
 

@@ -592,7 +592,8 @@ impl Sim {
 pub async fn run(config: Config) -> anyhow::Result<()> {
     let controller = super::control::for_airframe(&config.airframe)?;
     let mut sim = Sim::new(&config, controller).await?;
-    let (tx, mut rx) = tokio::sync::mpsc::channel::<(usize, SocketAddr, Vec<u8>)>(1024);
+    // Room for a burst of a few thousand datagrams; beyond that a flood is dropped here.
+    let (tx, mut rx) = tokio::sync::mpsc::channel::<(usize, SocketAddr, Vec<u8>)>(8192);
     for (i, socket) in sim.link_sockets().into_iter().enumerate() {
         let tx = tx.clone();
         tokio::spawn(async move {

@@ -47,6 +47,9 @@ wait_for(telemetry.in_air, sim(5.0), "in air")
 wait_for(lambda: near(0.0, 0.0, -5.0, 0.3), sim(15.0), "takeoff to 5 m within 0.3 m")
 check(True, "took off to 5 m (within 0.3 m)")
 
+# MAVSDK streams offboard setpoints at 20 Hz of wall time; COM_OF_LOSS_T counts simulated time.
+# Faster than real time, scale the timeout as PX4's docs advise for lockstep (>= PX4's 1 s).
+param.set_param_float("COM_OF_LOSS_T", max(1.0, 0.5 * a.speedup))
 # Offboard position: one setpoint before start (PX4 rule), then fly a corner.
 offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -5.0, 0.0))
 offboard.start()

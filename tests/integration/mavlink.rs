@@ -182,3 +182,67 @@ fn ctrl_c_flushes_the_csv_log_and_a_tlog_mavlogdump_reads() {
     // ~0.6 s wall at 20x = ~12 s simulated: about 12 heartbeats at 1 Hz.
     assert!((5..=40).contains(&heartbeats), "{heartbeats} heartbeats in the tlog:\n{text}");
 }
+
+#[test]
+fn pymavlink_signing_rejects_unsigned_wrong_key_and_replays() {
+    let speedup = 5.0;
+    let key = "2a".repeat(32);
+    let v = Vehicle::start(104, speedup, &["--signing-key", &key, "--link", "udpin:127.0.0.1:14704"]);
+    let extra = ["--key".to_string(), key.clone(), "--udpin-port".to_string(), "14704".to_string()];
+    assert_client_passes("pymavlink_signing.py", &v, speedup, &extra, Duration::from_secs(60));
+    let (status, stderr) = v.stop();
+    assert!(status.success(), "{status}");
+    // The vehicle counted what it dropped: 5 unsigned, 5 badly signed, 2 replayed.
+    let line = stderr.lines().find(|l| l.contains("stopped at")).expect("exit summary");
+    for expected in ["unsigned 5", "bad signature 5", "replayed 2"] {
+        assert!(line.contains(expected), "{expected}: {line}");
+    }
+}
+
+#[test]
+fn hostile_input_while_hovering_changes_nothing() {
+    let speedup = 5.0;
+    let v = Vehicle::start(105, speedup, &[]);
+    let extra = ["--vehicle-port".to_string(), (14580 + v.instance).to_string()];
+    assert_client_passes("pymavlink_garbage.py", &v, speedup, &extra, Duration::from_secs(60));
+    let (status, stderr) = v.stop();
+    assert!(status.success(), "{status}: {stderr}");
+    let line = stderr.lines().find(|l| l.contains("stopped at")).expect("exit summary");
+    let garbage: u64 =
+        line.split("garbage datagrams ").nth(1).and_then(|s| s.split(',').next()).and_then(|s| s.parse().ok()).unwrap();
+    assert!(garbage > 1000, "{line}");
+}
+
+#[test]
+fn mavproxy_scripted_params_arm_takeoff_modes_land() {
+    let speedup = 2.0;
+    let v = Vehicle::start(106, speedup, &[]);
+    assert_client_passes("mavproxy_session.py", &v, speedup, &[], Duration::from_secs(90));
+}
+
+#[test]
+fn two_clients_on_two_links_at_once() {
+    let speedup = 8.0;
+    let v = Vehicle::start(107, speedup, &["--link", "udpin:127.0.0.1:14707"]);
+    let observer_args: Vec<String> = ["--port", "0", "--sysid", &v.sysid().to_string(), "--link-port", "14707"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let observer =
+        std::thread::spawn(move || client("pymavlink_observer.py", &observer_args, Duration::from_secs(100)));
+    assert_client_passes("mavsdk_flight.py", &v, speedup, &[], Duration::from_secs(90));
+    let out = observer.join().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && stdout.contains("PASS"),
+        "observer:\n{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn px4_offboard_rules_reposition_gcs_loss_return() {
+    let speedup = 5.0;
+    let v = Vehicle::start(108, speedup, &[]);
+    assert_client_passes("pymavlink_px4_behaviour.py", &v, speedup, &[], Duration::from_secs(90));
+}
