@@ -114,6 +114,12 @@ pub struct TuneArgs {
     /// Random seed of the swarm.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Particles of the swarm (per stage).
+    #[arg(long, default_value_t = 30)]
+    pub particles: usize,
+    /// PSO iterations per stage.
+    #[arg(long, default_value_t = 50)]
+    pub iterations: usize,
 }
 
 #[derive(Debug, Clone, Args)]

@@ -11,9 +11,9 @@
 //!   flight) after which y ramps back at −0.2 m/s, while x keeps its ramp; from 21 s to 41 s the
 //!   yaw setpoint turns 0 → 180° (9°/s), then holds.
 
-mod plots;
+pub(crate) mod plots;
 
-use crate::autopilot::{AutopilotConfig, Cascade, Estimate, Setpoint, YawSetpoint};
+use crate::autopilot::{AutopilotConfig, Cascade, Estimate, Reference, Setpoint, YawSetpoint};
 use crate::flightlog::{LogWriter, Sample};
 use crate::math::{euler_rpy, wrap_pi, Vec3};
 use crate::physics::sensors::{Reading, SensorNoise, Sensors};
@@ -40,7 +40,8 @@ pub struct Scenario {
     pub duration_s: f64,
     /// Physics (and autopilot) step, s.
     pub dt_s: f64,
-    /// Start position (on the ground when z ≥ −h_gear) and heading.
+    /// Start position and heading: on the ground when z ≥ −h_gear (rotors stopped), else
+    /// hovering (rotors at hover speed).
     pub start_p_n_m: Vec3,
     pub start_yaw_rad: f64,
     /// Rotor speed limit for this flight, rad/s (the paper's experiments: 1200), if it overrides
@@ -184,6 +185,8 @@ pub struct StepView<'a> {
     pub state: &'a State,
     pub reading: &'a Reading,
     pub path: &'a PathPoint,
+    /// The autopilot's shaped reference (what its position and yaw loops track).
+    pub reference: &'a Reference,
     pub command_radps: &'a [f64; MAX_ROTORS],
 }
 
@@ -207,6 +210,10 @@ pub fn simulate(
     let mut sensors = Sensors::new(noise, seed);
     let mut cascade = Cascade::new(&model, config);
     let mut state = State::at_rest(scenario.start_p_n_m, scenario.start_yaw_rad, model.gear_height_m);
+    if !state.on_ground {
+        // An airborne start is a hover: the rotors already turn at hover speed.
+        state.rotor_speed_radps[..model.rotor_count].fill(model.hover_speed_radps());
+    }
     let steps = (scenario.duration_s / scenario.dt_s).round() as usize;
     let mut inputs = Inputs { rotor_cmd_radps: [0.0; MAX_ROTORS], vbat_v: SCENARIO_VBAT_V };
     for k in 0..=steps {
@@ -216,7 +223,23 @@ pub fn simulate(
         let estimate = if ideal { Estimate::from_state(&state) } else { Estimate::from_reading(&reading) };
         let path = scenario.path_at(t_s);
         inputs.rotor_cmd_radps = cascade.update(&path.setpoint(), &estimate, scenario.dt_s);
-        observe(&StepView { state: &state, reading: &reading, path: &path, command_radps: &inputs.rotor_cmd_radps });
+        let reference = cascade.diagnostics().map_or(
+            Reference {
+                p_n_m: path.p_n_m,
+                v_n_mps: path.v_n_mps,
+                a_n_mps2: Vec3::zeros(),
+                yaw_rad: path.yaw_rad,
+                yaw_rate_radps: 0.0,
+            },
+            |d| d.reference,
+        );
+        observe(&StepView {
+            state: &state,
+            reading: &reading,
+            path: &path,
+            reference: &reference,
+            command_radps: &inputs.rotor_cmd_radps,
+        });
         if k == steps {
             break;
         }

@@ -84,3 +84,24 @@ fn unknown_scenario_names_the_known_ones() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("exp9") && stderr.contains("exp1, exp2"), "{stderr}");
 }
+
+#[test]
+fn tune_writes_gains_that_scenario_accepts_and_is_reproducible() {
+    let dir = temp_dir("tune");
+    let tune = |name: &str| {
+        let out_file = dir.join(name);
+        let out =
+            run(&["tune", "--out", out_file.to_str().unwrap(), "--seed", "4", "--particles", "4", "--iterations", "2"]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert_eq!(stdout.matches("cost ").count(), 3, "before/after of three stages: {stdout}");
+        out_file
+    };
+    let a = tune("a.toml");
+    let b = tune("b.toml");
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap(), "same seed, same gains");
+    let svg = std::fs::read_to_string(dir.join("a-convergence.svg")).unwrap();
+    assert!(svg.starts_with("<svg"));
+    let summary = fly("exp1", &dir.join("flown"), &["--gains", a.to_str().unwrap()]);
+    assert!(number(&summary, "rmse_z_m") < 0.05, "{summary}");
+}
