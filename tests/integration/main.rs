@@ -3,5 +3,6 @@
 
 mod cli;
 mod common;
+mod mavlink;
 mod purity;
 mod scenario;
