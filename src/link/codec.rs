@@ -169,6 +169,10 @@ pub enum Inbound {
         tc1: i64,
         ts1: i64,
     },
+    /// MAVLink-FTP request (answered with a NAK: the vehicle has no file system).
+    Ftp {
+        request: Vec<u8>,
+    },
     /// Anything else addressed to the vehicle: ignored without reply.
     Other(u32),
 }
@@ -312,6 +316,9 @@ fn decode_generated(frame: &Frame, sysid: u8, compid: u8) -> Option<Inbound> {
         // A PING with a target is an answer to someone's ping, not a request.
         MavMessage::PING(m) if m.target_system == 0 => Inbound::Ping { seq: m.seq, time_usec: m.time_usec },
         MavMessage::TIMESYNC(m) if m.tc1 == 0 => Inbound::Timesync { tc1: m.tc1, ts1: m.ts1 },
+        MavMessage::FILE_TRANSFER_PROTOCOL(m) if to_me(m.target_system, m.target_component) => {
+            Inbound::Ftp { request: m.payload.to_vec() }
+        }
         other => Inbound::Other(mavlink::Message::message_id(&other)),
     })
 }
@@ -778,6 +785,30 @@ pub fn ping_reply(seq: u32, time_usec: u64, target: (u8, u8)) -> Payload {
     Payload::of(&MavMessage::PING(PING_DATA { time_usec, seq, target_system: target.0, target_component: target.1 }))
 }
 
+/// The MAVLink-FTP NAK for a request: "file not found" for opens (so MAVProxy's parameter
+/// download falls back to the parameter protocol at once), "unknown command" otherwise.
+pub fn ftp_nak(request: &[u8], target: (u8, u8)) -> Payload {
+    const NAK: u8 = 129;
+    const OPEN_FILE_RO: u8 = 4;
+    const ERR_UNKNOWN_COMMAND: u8 = 7;
+    const ERR_FILE_NOT_FOUND: u8 = 10;
+    let req = padded(request, 12);
+    let seq = u16::from_le_bytes([req[0], req[1]]).wrapping_add(1);
+    let mut payload = [0u8; 251];
+    payload[0..2].copy_from_slice(&seq.to_le_bytes());
+    payload[2] = req[2]; // session
+    payload[3] = NAK;
+    payload[4] = 1; // size: one error byte
+    payload[5] = req[3]; // the request's opcode
+    payload[12] = if req[3] == OPEN_FILE_RO { ERR_FILE_NOT_FOUND } else { ERR_UNKNOWN_COMMAND };
+    Payload::of(&MavMessage::FILE_TRANSFER_PROTOCOL(FILE_TRANSFER_PROTOCOL_DATA {
+        target_network: 0,
+        target_system: target.0,
+        target_component: target.1,
+        payload,
+    }))
+}
+
 pub fn timesync_reply(now_ns: i64, ts1: i64, target: (u8, u8)) -> Payload {
     Payload::of(&MavMessage::TIMESYNC(TIMESYNC_DATA {
         tc1: now_ns,
@@ -785,4 +816,65 @@ pub fn timesync_reply(now_ns: i64, ts1: i64, target: (u8, u8)) -> Payload {
         target_system: target.0,
         target_component: target.1,
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::wire::{encode_v2, frames_in_datagram, Sender};
+
+    fn round_trip(payload: &Payload) -> MavMessage {
+        let bytes = encode_v2(Sender { system_id: 1, component_id: 1 }, 0, payload, None);
+        frames_in_datagram(&bytes).remove(0).message().unwrap()
+    }
+
+    #[test]
+    fn generated_defaults_do_not_leak_bogus_flags() {
+        let s = Snapshot { battery_v: 16.0, prearm_ok: true, ..Default::default() };
+        let MavMessage::SYS_STATUS(st) = round_trip(&stream_payload(id::SYS_STATUS, &s).unwrap()) else { panic!() };
+        assert!(st.onboard_control_sensors_present_extended.is_empty());
+        assert!(st.onboard_control_sensors_health.contains(MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK));
+        assert!(st.onboard_control_sensors_health.contains(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS));
+        let MavMessage::BATTERY_STATUS(b) = round_trip(&stream_payload(id::BATTERY_STATUS, &s).unwrap()) else {
+            panic!()
+        };
+        assert!(b.fault_bitmask.is_empty());
+        assert_eq!(b.voltages[0], 16000);
+    }
+
+    #[test]
+    fn an_unknown_command_is_decoded_and_acknowledged() {
+        let mut p = vec![0u8; 33];
+        p[28..30].copy_from_slice(&31999u16.to_le_bytes());
+        p[30] = 7;
+        let frame = frames_in_datagram(&encode_v2(
+            Sender { system_id: 255, component_id: 0 },
+            0,
+            &Payload::raw(id::COMMAND_LONG, p),
+            None,
+        ))
+        .remove(0);
+        assert!(frame.message().is_err(), "the generated enum refuses it");
+        let Some(Inbound::Command(c)) = decode(&frame, 7, 1) else { panic!("decoded") };
+        assert_eq!(c.command, 31999);
+        assert_eq!(decode(&frame, 8, 1), None, "addressed to another system");
+        let ack = command_ack(31999, 3, 255, 0);
+        let ack_frame =
+            frames_in_datagram(&encode_v2(Sender { system_id: 7, component_id: 1 }, 0, &ack, None)).remove(0);
+        assert_eq!(u16::from_le_bytes([ack_frame.payload[0], ack_frame.payload[1]]), 31999);
+        assert_eq!(ack_frame.payload[2], 3);
+    }
+
+    #[test]
+    fn heartbeat_carries_the_px4_identity_and_armed_bit() {
+        let s = Snapshot { armed: true, mav_type: 14, custom_mode: 6 << 16, ..Default::default() };
+        let MavMessage::HEARTBEAT(h) = round_trip(&stream_payload(id::HEARTBEAT, &s).unwrap()) else { panic!() };
+        assert_eq!(
+            (h.mavtype, h.autopilot, h.custom_mode),
+            (MavType::MAV_TYPE_OCTOROTOR, MavAutopilot::MAV_AUTOPILOT_PX4, 6 << 16)
+        );
+        assert!(h
+            .base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED | MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED));
+    }
 }

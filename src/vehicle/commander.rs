@@ -347,7 +347,7 @@ impl Commander {
                 }
             }
             Inbound::PositionTarget(t) => self.offboard_setpoint(sim_s, &t, view, out),
-            Inbound::Ping { .. } | Inbound::Timesync { .. } | Inbound::Other(_) => {}
+            Inbound::Ping { .. } | Inbound::Timesync { .. } | Inbound::Ftp { .. } | Inbound::Other(_) => {}
         }
     }
 
@@ -1281,4 +1281,217 @@ fn interpret_setpoint(t: &PositionTarget, view: &View) -> Result<(Option<Vec3>, 
         return Err(format!("position z = {:.1} m is underground", p.z));
     }
     Ok((use_p.then_some(p), use_v.then_some(v), yaw))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::codec::PositionTarget;
+
+    const GCS: Client = Client { peer: 0, sysid: 255, compid: 190 };
+
+    fn commander() -> Commander {
+        Commander::new(Params::new(Params::px4(1)), Geo::PX4_DEFAULT)
+    }
+
+    fn ground() -> View {
+        View { p_n_m: Vec3::new(0.0, 0.0, -0.1), v_n_mps: Vec3::zeros(), yaw_rad: 0.0, on_ground: true, healthy: true }
+    }
+
+    fn air(z: f64) -> View {
+        View { p_n_m: Vec3::new(0.0, 0.0, z), on_ground: false, ..ground() }
+    }
+
+    fn cmd(c: &mut Commander, t: f64, command: u16, params: [f64; 7], view: &View) -> u8 {
+        let mut out = Vec::new();
+        c.handle(
+            t,
+            t,
+            GCS,
+            Inbound::Command(CommandIn { command, params, frame: None, confirmation: 0 }),
+            view,
+            &mut out,
+        );
+        let ack = out.iter().find(|r| r.payload.message_id == codec::id::COMMAND_ACK).expect("one ACK");
+        assert_eq!(out.iter().filter(|r| r.payload.message_id == codec::id::COMMAND_ACK).count(), 1);
+        assert_eq!(ack.dest, super::super::reply::Dest::To(GCS));
+        ack.payload.bytes[2]
+    }
+
+    const NAN7: [f64; 7] = [f64::NAN; 7];
+
+    fn arm(c: &mut Commander, t: f64, view: &View) -> u8 {
+        cmd(c, t, 400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], view)
+    }
+
+    fn position_target(mask: u16, p: Vec3, v: Vec3) -> PositionTarget {
+        PositionTarget {
+            frame: 1,
+            type_mask: mask,
+            p_m: p,
+            v_mps: v,
+            a_mps2: Vec3::zeros(),
+            yaw_rad: 0.0,
+            yaw_rate_radps: 0.0,
+        }
+    }
+
+    #[test]
+    fn boots_in_hold_disarmed_and_unknown_commands_are_unsupported() {
+        let mut c = commander();
+        assert_eq!((c.mode, c.armed), (FlightMode::Hold, false));
+        assert_eq!(cmd(&mut c, 0.0, 31999, NAN7, &ground()), result::UNSUPPORTED);
+        let mut out = Vec::new();
+        assert_eq!(c.tick(0.0, 0.0, 0.001, &ground(), &mut out), Target::Off);
+    }
+
+    #[test]
+    fn takeoff_climbs_to_mis_takeoff_alt_then_holds() {
+        let mut c = commander();
+        assert_eq!(cmd(&mut c, 0.0, 22, NAN7, &ground()), result::TEMPORARILY_REJECTED, "disarmed");
+        assert_eq!(arm(&mut c, 0.0, &ground()), result::ACCEPTED);
+        assert!(c.just_armed);
+        assert_eq!(cmd(&mut c, 0.1, 22, NAN7, &ground()), result::ACCEPTED);
+        assert_eq!(c.mode, FlightMode::Takeoff);
+        let mut out = Vec::new();
+        // The target climbs at MPC_TKO_SPEED toward -2.5 m.
+        let Target::Fly { p_n_m: Some(p), v_n_mps: Some(v), .. } = c.tick(0.2, 0.2, 0.1, &ground(), &mut out) else {
+            panic!("flying")
+        };
+        assert!((p.z - (-0.1 - 0.15)).abs() < 1e-9 && (v.z + 1.5).abs() < 1e-9, "{p:?} {v:?}");
+        for i in 0..40 {
+            c.tick(0.3 + 0.1 * f64::from(i), 0.0, 0.1, &air(-1.0), &mut out);
+        }
+        c.tick(5.0, 5.0, 0.1, &air(-2.45), &mut out);
+        assert_eq!(c.mode, FlightMode::Hold, "after takeoff PX4 holds");
+        assert_eq!(c.landed_state(&air(-2.45)), MavLandedState::MAV_LANDED_STATE_IN_AIR);
+    }
+
+    #[test]
+    fn disarm_in_the_air_needs_force_and_arming_in_the_air_is_denied() {
+        let mut c = commander();
+        assert_eq!(arm(&mut c, 0.0, &air(-5.0)), result::DENIED, "pre-arm: not landed");
+        assert_eq!(arm(&mut c, 0.0, &ground()), result::ACCEPTED);
+        assert_eq!(arm(&mut c, 0.1, &ground()), result::ACCEPTED, "idempotent");
+        assert_eq!(cmd(&mut c, 0.2, 400, [0.0; 7], &air(-3.0)), result::DENIED);
+        assert!(c.armed);
+        assert_eq!(cmd(&mut c, 0.3, 400, [0.0, 21196.0, 0.0, 0.0, 0.0, 0.0, 0.0], &air(-3.0)), result::ACCEPTED);
+        assert!(!c.armed);
+    }
+
+    #[test]
+    fn armed_without_takeoff_disarms_after_com_disarm_prflt() {
+        let mut c = commander();
+        arm(&mut c, 0.0, &ground());
+        let mut out = Vec::new();
+        let mut t = 0.0;
+        while t < 9.9 {
+            assert_eq!(c.tick(t, t, 0.01, &ground(), &mut out), Target::Idle);
+            t += 0.01;
+        }
+        assert!(c.armed);
+        for _ in 0..20 {
+            t += 0.01;
+            c.tick(t, t, 0.01, &ground(), &mut out);
+        }
+        assert!(!c.armed, "COM_DISARM_PRFLT = 10 s");
+    }
+
+    #[test]
+    fn offboard_needs_a_fresh_setpoint_and_falls_back_to_hold_when_they_stop() {
+        let mut c = commander();
+        let mut out = Vec::new();
+        arm(&mut c, 0.0, &ground());
+        assert_eq!(cmd(&mut c, 0.1, 176, [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0], &ground()), result::TEMPORARILY_REJECTED);
+        let sp = position_target(0b110111111000, Vec3::new(1.0, 2.0, -3.0), Vec3::zeros());
+        c.handle(0.2, 0.2, GCS, Inbound::PositionTarget(sp), &ground(), &mut out);
+        assert_eq!(cmd(&mut c, 0.3, 176, [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0], &ground()), result::ACCEPTED);
+        let target = c.tick(0.4, 0.4, 0.001, &ground(), &mut out);
+        assert!(
+            matches!(target, Target::Fly { p_n_m: Some(p), v_n_mps: None, .. } if p == Vec3::new(1.0, 2.0, -3.0)),
+            "{target:?}"
+        );
+        // COM_OF_LOSS_T = 1 s after the last setpoint (at 0.2 s).
+        c.tick(1.15, 1.15, 0.001, &air(-3.0), &mut out);
+        assert_eq!(c.mode, FlightMode::Offboard);
+        out.clear();
+        c.tick(1.25, 1.25, 0.001, &air(-3.0), &mut out);
+        assert_eq!(c.mode, FlightMode::Hold);
+        assert!(out.iter().any(|r| String::from_utf8_lossy(&r.payload.bytes).contains("Offboard signal lost")));
+    }
+
+    #[test]
+    fn setpoint_masks_frames_and_hostile_values() {
+        let view = View { yaw_rad: std::f64::consts::FRAC_PI_2, ..air(-5.0) };
+        let ok = |mask, p, v| interpret_setpoint(&position_target(mask, p, v), &view);
+        let (p, v, yaw) = ok(2552, Vec3::new(1.0, 2.0, -3.0), Vec3::zeros()).unwrap();
+        assert_eq!((p, v, yaw), (Some(Vec3::new(1.0, 2.0, -3.0)), None, Some(Yaw::Angle(0.0))));
+        let (p, v, yaw) = ok(2503, Vec3::zeros(), Vec3::new(1.0, 0.0, 0.0)).unwrap();
+        assert_eq!((p, v, yaw), (None, Some(Vec3::new(1.0, 0.0, 0.0)), Some(Yaw::Angle(0.0))));
+        let (_, _, yaw) = ok(0b010111000111, Vec3::zeros(), Vec3::zeros()).unwrap();
+        assert_eq!(yaw, Some(Yaw::Rate(0.0)));
+        // BODY_NED velocity rotates with the heading: forward at yaw 90° is east.
+        let mut body = position_target(0b110111000111, Vec3::zeros(), Vec3::new(1.0, 0.0, 0.0));
+        body.frame = 8;
+        let v = interpret_setpoint(&body, &view).unwrap().1.unwrap();
+        assert!((v - Vec3::new(0.0, 1.0, 0.0)).norm() < 1e-12, "{v:?}");
+        for (mask, p, v) in [
+            (0b110111111000, Vec3::new(f64::NAN, 0.0, -1.0), Vec3::zeros()),
+            (0b110111111000, Vec3::new(1e9, 0.0, -1.0), Vec3::zeros()),
+            (0b110111000111, Vec3::zeros(), Vec3::new(f64::INFINITY, 0.0, 0.0)),
+            (0b110111111110, Vec3::zeros(), Vec3::zeros()),
+            (0b110000111111, Vec3::zeros(), Vec3::zeros()),
+            (0b110111111000, Vec3::new(0.0, 0.0, 50.0), Vec3::zeros()),
+        ] {
+            assert!(ok(mask, p, v).is_err(), "mask {mask:b} p {p:?} v {v:?}");
+        }
+    }
+
+    #[test]
+    fn a_resend_is_answered_with_the_first_result_without_acting_twice() {
+        let mut c = commander();
+        arm(&mut c, 0.0, &ground());
+        let mut out = Vec::new();
+        let takeoff = CommandIn { command: 22, params: NAN7, frame: None, confirmation: 0 };
+        c.handle(0.1, 0.1, GCS, Inbound::Command(takeoff.clone()), &ground(), &mut out);
+        c.tick(0.2, 0.2, 0.5, &ground(), &mut out);
+        let before = c.target_out().unwrap().p_n_m;
+        c.handle(0.3, 0.3, GCS, Inbound::Command(CommandIn { confirmation: 1, ..takeoff }), &ground(), &mut out);
+        assert_eq!(out.iter().filter(|r| r.payload.message_id == codec::id::COMMAND_ACK).count(), 2);
+        assert_eq!(c.target_out().unwrap().p_n_m, before, "the climb did not restart");
+    }
+
+    #[test]
+    fn gcs_loss_triggers_nav_dll_act_only_when_enabled() {
+        let mut c = commander();
+        let mut out = Vec::new();
+        arm(&mut c, 0.0, &ground());
+        c.handle(0.0, 0.0, GCS, Inbound::Heartbeat { mav_type: codec::MAV_TYPE_GCS }, &ground(), &mut out);
+        cmd(&mut c, 0.1, 22, NAN7, &ground());
+        c.tick(0.5, 0.5, 0.01, &air(-1.0), &mut out);
+        c.tick(11.0, 11.0, 0.01, &air(-2.5), &mut out);
+        assert_ne!(c.mode, FlightMode::Return, "NAV_DLL_ACT = 0: only a STATUSTEXT");
+        let mut c = commander();
+        let i = c.params.index_of("NAV_DLL_ACT").unwrap();
+        c.params.set(i, 2.0).unwrap();
+        arm(&mut c, 0.0, &ground());
+        c.handle(0.0, 0.0, GCS, Inbound::Heartbeat { mav_type: codec::MAV_TYPE_GCS }, &ground(), &mut out);
+        cmd(&mut c, 0.1, 22, NAN7, &ground());
+        c.tick(0.5, 0.5, 0.01, &air(-1.0), &mut out);
+        c.tick(9.0, 9.0, 0.01, &air(-2.5), &mut out);
+        assert_ne!(c.mode, FlightMode::Return);
+        c.tick(10.2, 10.2, 0.01, &air(-2.5), &mut out);
+        assert_eq!(c.mode, FlightMode::Return, "COM_DL_LOSS_T = 10 s after the last GCS heartbeat");
+    }
+
+    #[test]
+    fn geo_round_trips_and_home_parses() {
+        let home = Geo::parse("47.397742, 8.545594, 488").unwrap();
+        let p = home.to_ned(47.3978, 8.5457, 500.0);
+        let (lat, lon, alt) = home.from_ned(&p);
+        assert!((lat - 47.3978).abs() < 1e-12 && (lon - 8.5457).abs() < 1e-12 && (alt - 500.0).abs() < 1e-9);
+        assert!((p.z + 12.0).abs() < 1e-9);
+        assert!(Geo::parse("91,0,0").unwrap_err().contains("outside"));
+        assert!(Geo::parse("a,b,c").unwrap_err().contains("latitude"));
+    }
 }

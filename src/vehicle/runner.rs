@@ -432,10 +432,20 @@ impl Sim {
             Inbound::Timesync { ts1, .. } => {
                 out.push(Reply::to(from, codec::timesync_reply((sim_s * 1e9) as i64, ts1, (from.sysid, from.compid))))
             }
+            Inbound::Ftp { request } => out.push(Reply::to(from, codec::ftp_nak(&request, (from.sysid, from.compid)))),
             Inbound::Command(cmd) if matches!(cmd.command, 510 | 511 | 512 | 519 | 520 | 410) => {
                 self.link_command(from, link, &cmd)
             }
-            other => self.commander.handle(sim_s, link_s, from, other, &view, &mut self.replies),
+            other => {
+                let home_before = self.commander.home_n_m;
+                self.commander.handle(sim_s, link_s, from, other, &view, &mut self.replies);
+                if self.commander.home_n_m != home_before {
+                    let snap = self.snapshot();
+                    if let Some(home) = codec::stream_payload(id::HOME_POSITION, &snap) {
+                        self.replies.push(Reply::all(home));
+                    }
+                }
+            }
         }
     }
 

@@ -71,6 +71,12 @@ mav.command_int_send(S, C, 7, 192, 0, 0, 0, 0, 0, 0, 0, 0, 10.0)  # frame 7 = LO
 ack = recv("COMMAND_ACK", cond=lambda x: x.command == 192)
 check(ack is not None and ack.result == 9, "COMMAND_INT with an unsupported frame -> UNSUPPORTED_MAV_FRAME")
 command(400, 1, 0, 0, 0, float("nan"), float("nan"), float("nan"))  # NaN params must not crash
+# MAVLink 1 (pymavlink's default before it hears MAVLink 2) is accepted.
+from pymavlink.dialects.v10 import common as mavlink1
+v1 = mavlink1.MAVLink(None, srcSystem=255, srcComponent=190)
+m.write(mavlink1.MAVLink_command_long_message(S, C, 31995, 0, 0, 0, 0, 0, 0, 0, 0).pack(v1))
+ack = recv("COMMAND_ACK", cond=lambda x: x.command == 31995)
+check(ack is not None and ack.result == 3, "a MAVLink 1 COMMAND_LONG is answered")
 
 # REQUEST_MESSAGE and the legacy capability request.
 command(400, 0, 21196, expect=0)  # force-disarm again

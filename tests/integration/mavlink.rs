@@ -246,3 +246,29 @@ fn px4_offboard_rules_reposition_gcs_loss_return() {
     let v = Vehicle::start(108, speedup, &[]);
     assert_client_passes("pymavlink_px4_behaviour.py", &v, speedup, &[], Duration::from_secs(90));
 }
+
+#[test]
+fn the_readme_examples_fly_their_square() {
+    let speedup = 10.0;
+    let v = Vehicle::start(109, speedup, &[]);
+    for example in ["fly_square_pymavlink.py", "fly_square_mavsdk.py"] {
+        let mut child = Command::new(python())
+            .arg(repo_path("examples").join(example))
+            .arg(v.api_port().to_string())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("example runs");
+        if wait_deadline(&mut child, Duration::from_secs(60)).is_none() {
+            let _ = child.kill();
+        }
+        let out = child.wait_with_output().unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success() && stdout.contains("landed, disarmed"), "{example}: {}\n{stdout}", out.status);
+        assert_eq!(
+            stdout.lines().filter(|l| l.contains("reached")).count(),
+            if example.contains("mavsdk") { 4 } else { 5 },
+            "{stdout}"
+        );
+    }
+}
