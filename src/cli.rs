@@ -118,7 +118,7 @@ pub struct TuneArgs {
     #[arg(long, default_value_t = 30)]
     pub particles: usize,
     /// PSO iterations per stage.
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = 30)]
     pub iterations: usize,
 }
 

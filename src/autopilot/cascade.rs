@@ -69,6 +69,8 @@ pub struct Cascade {
     position: [Pid; 3],
     attitude: [Pid; 3],
     reference: Option<Reference>,
+    /// The previous heading setpoint (its change per update is the yaw-rate feed-forward).
+    last_yaw_setpoint_rad: Option<f64>,
     blocks: Blocks,
     last_command: [f64; MAX_ROTORS],
     diagnostics: Option<Diagnostics>,
@@ -88,6 +90,7 @@ impl Cascade {
             position: [pid(gains.x), pid(gains.y), pid(gains.z)],
             attitude: [pid(gains.roll), pid(gains.pitch), pid(gains.yaw)],
             reference: None,
+            last_yaw_setpoint_rad: None,
             blocks: Blocks::default(),
             last_command: [0.0; MAX_ROTORS],
             diagnostics: None,
@@ -123,6 +126,7 @@ impl Cascade {
             pid.reset();
         }
         self.reference = None;
+        self.last_yaw_setpoint_rad = None;
         self.blocks = Blocks::default();
     }
 
@@ -233,9 +237,20 @@ impl Cascade {
         // Yaw.
         let yaw_rate_max = l.max_yaw_rate_degps.to_radians();
         let rate = match sp.yaw {
-            YawSetpoint::Angle(yaw) if yaw.is_finite() => l.yaw_approach_gain_per_s * wrap_pi(yaw - r.yaw_rad),
-            YawSetpoint::Rate(rate) if rate.is_finite() => rate,
-            _ => 0.0,
+            YawSetpoint::Angle(yaw) if yaw.is_finite() => {
+                // A heading that moves (a yaw ramp) is followed without lag: its rate is fed forward.
+                let moving = self.last_yaw_setpoint_rad.map_or(0.0, |last| wrap_pi(yaw - last) / dt_s);
+                self.last_yaw_setpoint_rad = Some(yaw);
+                moving.clamp(-yaw_rate_max, yaw_rate_max) + l.yaw_approach_gain_per_s * wrap_pi(yaw - r.yaw_rad)
+            }
+            YawSetpoint::Rate(rate) if rate.is_finite() => {
+                self.last_yaw_setpoint_rad = None;
+                rate
+            }
+            _ => {
+                self.last_yaw_setpoint_rad = None;
+                0.0
+            }
         }
         .clamp(-yaw_rate_max, yaw_rate_max);
         r.yaw_rate_radps = rate;

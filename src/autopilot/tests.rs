@@ -256,3 +256,21 @@ fn yaw_rate_setpoint_turns_at_that_rate_and_is_limited() {
     let max_rate = run.trace.iter().map(|(_, s, _)| s.w_b_radps.z.abs()).fold(0.0, f64::max);
     assert!(max_rate < Limits::default().max_yaw_rate_degps.to_radians() * 1.1, "yaw rate {max_rate}");
 }
+
+#[test]
+fn moving_heading_setpoint_is_followed_without_lag() {
+    let start = Vec3::new(0.0, 0.0, -20.0);
+    let mut run = Run::falcon_at(start);
+    let rate = 0.3;
+    let steps = 4000;
+    let mut worst: f64 = 0.0;
+    for k in 0..steps {
+        let t = k as f64 * DT_S;
+        run.fly(&Setpoint::hold(start, crate::math::wrap_pi(rate * t)), DT_S);
+        if t > 2.0 {
+            let yaw = euler_rpy(&run.state.q_nb).z;
+            worst = worst.max(crate::math::wrap_pi(rate * t - yaw).abs());
+        }
+    }
+    assert!(worst < 0.01, "heading lag {worst} rad");
+}

@@ -8,8 +8,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
 
-/// Plot every n-th log sample (200 Hz log → 50 Hz on the figures: small files, same shapes).
-const DECIMATE: usize = 4;
+/// Plot every n-th log sample (200 Hz log → 20 Hz on the figures: small files, same shapes).
+const DECIMATE: usize = 10;
 
 /// One line on a chart.
 pub(crate) struct Series {

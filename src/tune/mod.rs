@@ -211,7 +211,7 @@ pub struct TuneOptions {
 
 impl Default for TuneOptions {
     fn default() -> Self {
-        TuneOptions { particles: 30, iterations: 50, seed: 1 }
+        TuneOptions { particles: 30, iterations: 30, seed: 1 }
     }
 }
 
@@ -305,8 +305,10 @@ pub fn run(args: &crate::cli::TuneArgs) -> anyhow::Result<()> {
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
     for report in &outcome.stages {
+        // Within 1 % of the final cost from this iteration on.
+        let settled = report.history.iter().position(|c| *c <= report.cost_after * 1.01).unwrap_or(0);
         println!(
-            "stage {:<28} cost {:.6} -> {:.6} ({:.1} % lower, {} flights)",
+            "stage {:<28} cost {:.6} -> {:.6} ({:.1} % lower, {} flights, within 1 % of final from iteration {settled})",
             report.stage.name(),
             report.cost_before,
             report.cost_after,

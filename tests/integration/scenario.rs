@@ -52,7 +52,7 @@ fn exp2_meets_its_bounds_and_is_reproduced_bit_for_bit() {
     // The 4 m step of y at 21 s dominates the y error (the reference closes within the
     // acceleration and speed limits): bounded, not small.
     assert!(number(&summary, "rmse_y_m") < 1.0, "{summary}");
-    assert!(number(&summary, "rmse_yaw_deg") < 5.0, "{summary}");
+    assert!(number(&summary, "rmse_yaw_deg") < 1.0, "{summary}");
     fly("exp2", &b, &[]);
     for file in ["summary.json", "log.csv", "path.svg"] {
         assert_eq!(std::fs::read(a.join(file)).unwrap(), std::fs::read(b.join(file)).unwrap(), "{file} differs");
