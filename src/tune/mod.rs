@@ -308,7 +308,7 @@ pub fn run(args: &crate::cli::TuneArgs) -> anyhow::Result<()> {
         // Within 1 % of the final cost from this iteration on.
         let settled = report.history.iter().position(|c| *c <= report.cost_after * 1.01).unwrap_or(0);
         println!(
-            "stage {:<28} cost {:.6} -> {:.6} ({:.1} % lower, {} flights, within 1 % of final from iteration {settled})",
+            "stage {:<28} cost {:.4e} -> {:.4e} ({:.1} % lower, {} flights, within 1 % of final from iteration {settled})",
             report.stage.name(),
             report.cost_before,
             report.cost_after,
@@ -322,14 +322,14 @@ pub fn run(args: &crate::cli::TuneArgs) -> anyhow::Result<()> {
         println!("  {name:<5} kp {:>9.4}  ki {:>9.4}  kd {:>9.4}", gains.kp, gains.ki, gains.kd);
     }
     let header = format!(
-        "# Cascade gains tuned by `octosim tune --seed {}` (PSO, paper eq. 50), {} particles x {} iterations per stage.\n# Stage costs before -> after: {}\n# Use with `octosim scenario exp1 --gains FILE`, or as the [autopilot] table of an airframe.\n\n",
+        "# Cascade gains tuned by `octosim tune --seed {}` (PSO, paper eq. 50), {} particles x {} iterations per stage.\n# Stage costs before -> after: {}\n# Use with `octosim scenario exp1 --gains FILE`; in an airframe file, prefix every table with `autopilot.`.\n\n",
         options.seed,
         options.particles,
         options.iterations,
         outcome
             .stages
             .iter()
-            .map(|r| format!("{} {:.4} -> {:.4}", r.stage.name(), r.cost_before, r.cost_after))
+            .map(|r| format!("{} {:.4e} -> {:.4e}", r.stage.name(), r.cost_before, r.cost_after))
             .collect::<Vec<_>>()
             .join("; ")
     );
@@ -354,7 +354,7 @@ fn write_convergence(path: &std::path::Path, outcome: &TuneOutcome) -> anyhow::R
         .iter()
         .enumerate()
         .map(|(i, r)| Series {
-            name: format!("{} (cost {:.4} at start)", r.stage.name(), r.cost_before),
+            name: format!("{} (cost {:.3e} at start)", r.stage.name(), r.cost_before),
             points: r.history.iter().enumerate().map(|(k, c)| (k as f64, c / r.cost_before)).collect(),
             color: PALETTE[i],
             dashed: false,
