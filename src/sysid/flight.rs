@@ -1,0 +1,148 @@
+//! Excitation flights for identification: the tests' and the worked example's logs. Not used by
+//! the analysis itself.
+//!
+//! `open_loop_bursts`: short open-loop bursts around hover, each started from a designed state
+//! (speed, height, yaw rate) and separated by a time gap, with rotor-command perturbations that
+//! excite roll, pitch, yaw, thrust and the allocation's null space (upper against lower rotors).
+
+use crate::airframe::Airframe;
+use crate::flightlog::{FlightLog, Sample};
+use crate::math::{quat_from_rpy, Vec3};
+use crate::physics::sensors::{SensorNoise, Sensors};
+use crate::physics::{step, Inputs, Model, State, MAX_ROTORS};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::f64::consts::TAU;
+
+/// What to fly and log.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plan {
+    pub duration_s: f64,
+    pub log_rate_hz: f64,
+    pub physics_dt_s: f64,
+    pub noise: SensorNoise,
+    pub seed: u64,
+    /// Battery voltage at the start and the end of the flight (linear), V.
+    pub vbat_v: (f64, f64),
+}
+
+impl Default for Plan {
+    fn default() -> Self {
+        Plan {
+            duration_s: 90.0,
+            log_rate_hz: 200.0,
+            physics_dt_s: 1e-3,
+            noise: SensorNoise::typical(),
+            seed: 1,
+            vbat_v: (16.8, 14.8),
+        }
+    }
+}
+
+/// Records samples of `state` at the log rate.
+pub struct Recorder {
+    sensors: Sensors,
+    next_log_s: f64,
+    period_s: f64,
+    pub samples: Vec<Sample>,
+}
+
+impl Recorder {
+    pub fn new(plan: &Plan) -> Self {
+        Recorder {
+            sensors: Sensors::new(plan.noise, plan.seed),
+            next_log_s: 0.0,
+            period_s: 1.0 / plan.log_rate_hz,
+            samples: Vec::new(),
+        }
+    }
+
+    /// Logs `state` if a log instant has come.
+    pub fn offer(&mut self, model: &Model, state: &State, inputs: &Inputs) {
+        if state.t_s + 1e-9 < self.next_log_s {
+            return;
+        }
+        let reading = self.sensors.sample(model, state, inputs);
+        let speeds = self.sensors.rotor_speeds(model, state);
+        let cmd = &inputs.rotor_cmd_radps[..model.rotor_count];
+        self.samples.push(Sample::from_reading(&reading, speeds, cmd, inputs.vbat_v));
+        while self.next_log_s <= state.t_s + 1e-9 {
+            self.next_log_s += self.period_s;
+        }
+    }
+
+    /// Starts logging again at `t_s` (after a jump in time).
+    pub fn restart_at(&mut self, t_s: f64) {
+        self.next_log_s = t_s;
+    }
+}
+
+/// Battery voltage at `t_s`.
+pub fn vbat_at(plan: &Plan, t_s: f64) -> f64 {
+    let f = (t_s / plan.duration_s).clamp(0.0, 1.0);
+    plan.vbat_v.0 + f * (plan.vbat_v.1 - plan.vbat_v.0)
+}
+
+/// Rotor-command perturbation patterns: common thrust, roll, pitch, yaw, and the null space
+/// (upper against lower). Returns one factor per rotor, `1 + Σ aₖ·patternₖ(i)`.
+pub fn perturbation(model: &Model, amplitudes: &[f64; 5]) -> [f64; MAX_ROTORS] {
+    let mut out = [1.0; MAX_ROTORS];
+    for (i, rotor) in model.rotors().iter().enumerate() {
+        let p = rotor.p_b_m;
+        let roll = -p.y.signum();
+        let pitch = p.x.signum();
+        let yaw = -rotor.spin;
+        let null = if rotor.lower { -1.0 } else { 1.0 };
+        let patterns = [1.0, roll, pitch, yaw, null];
+        out[i] += patterns.iter().zip(amplitudes).map(|(a, b)| a * b).sum::<f64>();
+    }
+    out
+}
+
+/// Open-loop bursts (module notes). Each burst lasts `BURST_S`, then time jumps by `GAP_S`.
+pub fn open_loop_bursts(truth: &Airframe, plan: &Plan) -> FlightLog {
+    const BURST_S: f64 = 2.5;
+    const GAP_S: f64 = 0.5;
+    let model = truth.model();
+    let mut rng = ChaCha8Rng::seed_from_u64(plan.seed ^ 0xb0b0);
+    let mut recorder = Recorder::new(plan);
+    let hover = model.hover_speed_radps();
+    let mut t = 0.0;
+    let mut burst = 0usize;
+    while t + BURST_S <= plan.duration_s {
+        let low = burst % 4 == 3;
+        let height = if low { rng.gen_range(0.18..0.35) } else { rng.gen_range(2.0..10.0) };
+        let speed = if burst % 3 == 0 { rng.gen_range(0.0..1.0) } else { rng.gen_range(1.0..5.0) };
+        let heading = rng.gen_range(0.0..TAU);
+        let yaw0 = rng.gen_range(-3.0..3.0);
+        let mut state = State::at_rest(Vec3::new(0.0, 0.0, -height), 0.0, model.gear_height_m);
+        state.q_nb = quat_from_rpy(rng.gen_range(-0.1..0.1), rng.gen_range(-0.1..0.1), yaw0);
+        state.v_b_mps = Vec3::new(speed * heading.cos(), speed * heading.sin(), rng.gen_range(-0.5..0.5));
+        state.w_b_radps = Vec3::new(rng.gen_range(-0.3..0.3), rng.gen_range(-0.3..0.3), rng.gen_range(-1.5..1.5));
+        state.rotor_speed_radps[..model.rotor_count].fill(hover);
+        state.t_s = t;
+        state.on_ground = false;
+        let freqs: [f64; 5] = std::array::from_fn(|_| rng.gen_range(0.5..4.0));
+        let amps = [0.03, 0.02, 0.02, 0.08, 0.10];
+        let phases: [f64; 5] = std::array::from_fn(|_| rng.gen_range(0.0..TAU));
+        // Ground effect lifts a low burst: start with less thrust there.
+        let base = if low { 0.96 } else { 1.0 };
+        recorder.restart_at(t);
+        let end = t + BURST_S;
+        while state.t_s < end - 1e-9 {
+            let tau = state.t_s - t;
+            let a: [f64; 5] = std::array::from_fn(|k| amps[k] * (TAU * freqs[k] * tau + phases[k]).sin());
+            let factors = perturbation(&model, &a);
+            let cmd: Vec<f64> = (0..model.rotor_count).map(|i| hover * base * factors[i]).collect();
+            let inputs = Inputs::from_speeds(&cmd, vbat_at(plan, state.t_s));
+            recorder.offer(&model, &state, &inputs);
+            match step(&model, &state, &inputs, plan.physics_dt_s) {
+                Ok(next) if !next.on_ground => state = next,
+                _ => break,
+            }
+        }
+        t = end + GAP_S;
+        burst += 1;
+    }
+    FlightLog { samples: recorder.samples }
+}
