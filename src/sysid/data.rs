@@ -19,6 +19,10 @@ pub const KERNEL_HALF_WIDTH_S: f64 = 0.04;
 pub const AIRBORNE_MARGIN_M: f64 = 0.03;
 /// Airborne time dropped at both ends of every segment (lift-off and touch-down transients), s.
 pub const SEGMENT_TRIM_S: f64 = 0.25;
+/// Half-width of the local quadratic fit that smooths the logged position, s. Only the height
+/// matters to the model (ground effect), and its regressor is steep near the ground: 1 cm of GPS
+/// noise there would bias the fitted gain by several per cent (errors in variables).
+pub const POSITION_SMOOTHING_S: f64 = 0.1;
 /// Shortest segment worth analysing, s.
 pub const MIN_SEGMENT_S: f64 = 1.0;
 
@@ -140,6 +144,10 @@ pub fn prepare(model: &Model, log: &[Sample]) -> Data {
         }
         let last = data.samples.len();
         let times: Vec<f64> = data.samples[first..last].iter().map(|s| s.t_s).collect();
+        let positions: Vec<Vec3> = data.states[first..last].iter().map(|s| s.p_n_m).collect();
+        for (k, state) in data.states[first..last].iter_mut().enumerate() {
+            state.p_n_m = local_quadratic(&times, &positions, k, POSITION_SMOOTHING_S);
+        }
         let mut lo = 0;
         let mut hi = 0;
         for (k, &tk) in times.iter().enumerate() {
@@ -160,6 +168,25 @@ pub fn prepare(model: &Model, log: &[Sample]) -> Data {
         }
     }
     data
+}
+
+/// The value at `times[k]` of a least-squares quadratic through the samples within `±half_s`.
+fn local_quadratic(times: &[f64], values: &[Vec3], k: usize, half_s: f64) -> Vec3 {
+    let t0 = times[k];
+    let lo = times.partition_point(|t| *t < t0 - half_s);
+    let hi = times.partition_point(|t| *t <= t0 + half_s);
+    let mut a = nalgebra::Matrix3::<f64>::zeros();
+    let mut b = nalgebra::Matrix3::<f64>::zeros();
+    for j in lo..hi {
+        let u = (times[j] - t0) / half_s;
+        let basis = nalgebra::Vector3::new(1.0, u, u * u);
+        a += basis * basis.transpose();
+        b += basis * values[j].transpose();
+    }
+    match a.try_inverse() {
+        Some(inv) => (inv * b).row(0).transpose(),
+        None => values[k],
+    }
 }
 
 /// Parabolic smoothing weights around `t0` and the matching slope weights (see the module notes),

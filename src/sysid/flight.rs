@@ -1,11 +1,17 @@
 //! Excitation flights for identification: the tests' and the worked example's logs. Not used by
 //! the analysis itself.
 //!
-//! `open_loop_bursts`: short open-loop bursts around hover, each started from a designed state
-//! (speed, height, yaw rate) and separated by a time gap, with rotor-command perturbations that
-//! excite roll, pitch, yaw, thrust and the allocation's null space (upper against lower rotors).
+//! - `excitation_flight`: a closed-loop flight of the cascade autopilot through a repeated pattern
+//!   (speed legs with climbs, descents and yaw turns, a brake, a low hover near the ground, a
+//!   climb back), with a perturbation added to the autopilot's rotor commands along the
+//!   allocation's null space (upper against lower rotors at constant thrust and torque), which a
+//!   minimum-norm allocation never excites and coaxial interference needs.
+//! - `open_loop_bursts`: short open-loop bursts around hover, each started from a designed state
+//!   (speed, height, yaw rate) and separated by a time gap, with rotor-command perturbations that
+//!   excite roll, pitch, yaw, thrust and the null space.
 
 use crate::airframe::Airframe;
+use crate::autopilot::{Cascade, Estimate, Setpoint, YawSetpoint};
 use crate::flightlog::{FlightLog, Sample};
 use crate::math::{quat_from_rpy, Vec3};
 use crate::physics::sensors::{SensorNoise, Sensors};
@@ -143,6 +149,81 @@ pub fn open_loop_bursts(truth: &Airframe, plan: &Plan) -> FlightLog {
         }
         t = end + GAP_S;
         burst += 1;
+    }
+    FlightLog { samples: recorder.samples }
+}
+
+/// One leg of the excitation pattern: from `start_s` (within the cycle) on, this setpoint.
+#[derive(Debug, Clone, Copy)]
+struct Leg {
+    start_s: f64,
+    setpoint: Setpoint,
+}
+
+/// Cruise height of the pattern, m.
+pub const CRUISE_HEIGHT_M: f64 = 3.0;
+/// CG height of the low hover (lower rotors about 1.3 rotor radii above the ground), m.
+pub const LOW_HOVER_HEIGHT_M: f64 = 0.22;
+/// Take-off time before the first cycle, s.
+pub const TAKEOFF_S: f64 = 5.0;
+/// Amplitude of the null-space perturbation, as a fraction of ω² (upper +, lower −).
+pub const NULL_SPACE_AMPLITUDE: f64 = 0.25;
+
+fn pattern() -> (Vec<Leg>, f64) {
+    let velocity = |v: [f64; 3], yaw: YawSetpoint| Setpoint { position_n_m: None, velocity_n_mps: Some(Vec3::from(v)), yaw };
+    let hold = |z: f64| Setpoint::hold(Vec3::new(0.0, 0.0, -z), 0.0);
+    let legs = vec![
+        Leg { start_s: 0.0, setpoint: velocity([6.0, 0.0, 0.0], YawSetpoint::Rate(0.8)) },
+        Leg { start_s: 5.0, setpoint: velocity([-3.0, 4.0, -1.0], YawSetpoint::Angle(1.0)) },
+        Leg { start_s: 10.0, setpoint: velocity([-3.0, -4.0, 1.0], YawSetpoint::Rate(-1.0)) },
+        Leg { start_s: 15.0, setpoint: hold(CRUISE_HEIGHT_M) },
+        Leg { start_s: 18.0, setpoint: hold(LOW_HOVER_HEIGHT_M) },
+        Leg { start_s: 28.0, setpoint: hold(CRUISE_HEIGHT_M) },
+    ];
+    (legs, 31.0)
+}
+
+/// The setpoint at flight time `t_s`.
+fn setpoint_at(t_s: f64) -> Setpoint {
+    if t_s < TAKEOFF_S {
+        return Setpoint::hold(Vec3::new(0.0, 0.0, -CRUISE_HEIGHT_M), 0.0);
+    }
+    let (legs, period) = pattern();
+    let tau = (t_s - TAKEOFF_S).rem_euclid(period);
+    legs.iter().rev().find(|l| l.start_s <= tau).map(|l| l.setpoint).unwrap_or(legs[0].setpoint)
+}
+
+/// The null-space perturbation at `t_s`: a sum of three sines, fraction of ω².
+fn null_space_signal(t_s: f64) -> f64 {
+    let parts = [(0.37, 0.0), (1.1, 1.3), (2.3, 2.1)];
+    NULL_SPACE_AMPLITUDE / 3.0 * parts.iter().map(|(f, ph)| (TAU * f * t_s + ph).sin()).sum::<f64>()
+}
+
+/// The closed-loop excitation flight (module notes): take-off from the ground, then the pattern
+/// until `plan.duration_s`. The autopilot runs at the physics rate on the true state; the log has
+/// the plan's sensor noise.
+pub fn excitation_flight(truth: &Airframe, plan: &Plan) -> FlightLog {
+    let model = truth.model();
+    let mut cascade = Cascade::new(&model, &truth.autopilot);
+    let mut recorder = Recorder::new(plan);
+    let mut state = State::at_rest(Vec3::zeros(), 0.0, model.gear_height_m);
+    let dt = plan.physics_dt_s;
+    while state.t_s < plan.duration_s {
+        let sp = setpoint_at(state.t_s);
+        let cmd = cascade.update(&sp, &Estimate::from_state(&state), dt);
+        let a = if state.t_s > TAKEOFF_S { null_space_signal(state.t_s) } else { 0.0 };
+        let perturbed: Vec<f64> = (0..model.rotor_count)
+            .map(|i| {
+                let sign = if model.rotors[i].lower { -1.0 } else { 1.0 };
+                model.clamp_rotor_speed(cmd[i] * (1.0 + sign * a).max(0.0).sqrt())
+            })
+            .collect();
+        let inputs = Inputs::from_speeds(&perturbed, vbat_at(plan, state.t_s));
+        recorder.offer(&model, &state, &inputs);
+        match step(&model, &state, &inputs, dt) {
+            Ok(next) => state = next,
+            Err(_) => break,
+        }
     }
     FlightLog { samples: recorder.samples }
 }

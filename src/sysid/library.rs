@@ -400,7 +400,9 @@ pub fn library(model: &Model, data: &Data) -> Vec<Group> {
     groups.push(Group {
         effect: "wind",
         same_regressor: vec!["wind"],
-        params: vec![Param::Wind(0), Param::Wind(1), Param::Wind(2)],
+        // Horizontal only: vertical wind reaches the model through the z linear friction alone and
+        // is confounded with a climb-rate bias; w_n_z stays as the airframe has it.
+        params: vec![Param::Wind(0), Param::Wind(1)],
         prior: prior("wind"),
     });
     if data.has_vbat {

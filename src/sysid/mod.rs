@@ -36,6 +36,9 @@ pub const MIN_ROWS: usize = 240;
 /// A group is reported together with the chosen one when the chosen contribution is explained by
 /// the other's columns this well (R², i.e. a correlation of about 0.95).
 pub const SAME_GROUP_R2: f64 = 0.9;
+/// ... and when that candidate alone would have lowered the held-out score nearly as much (this
+/// share of the chosen one's improvement): collinear on the data, and equally good at explaining it.
+pub const SAME_GROUP_SHARE: f64 = 0.9;
 /// Re-linearisation rounds after the selection (the wind and friction terms are not linear).
 pub const REFINE_ROUNDS: usize = 4;
 
@@ -100,6 +103,8 @@ pub struct Analysis {
     pub patched: Airframe,
     pub groups: Vec<Group>,
     pub selection: Selection,
+    /// Groups the selection chose whose final interval then held their nominal value (dropped).
+    pub dropped_after_refit: Vec<usize>,
     pub added: Vec<Added>,
     pub gap_before: Gap,
     pub gap_after: Gap,
@@ -221,6 +226,8 @@ pub fn analyse(nominal: &Airframe, log: &FlightLog, log_file: &str, bar: &Progre
         chosen = chosen.iter().zip(&keep).filter(|(_, k)| **k).map(|(g, _)| *g).collect();
     };
     let chosen = &chosen;
+    let dropped_after_refit: Vec<usize> =
+        selection.chosen.iter().copied().filter(|g| !chosen.contains(g)).collect();
     bar.set_message("patched airframe");
     let mut patched = nominal.clone();
     for (&g, vals) in chosen.iter().zip(&values) {
@@ -237,7 +244,7 @@ pub fn analyse(nominal: &Airframe, log: &FlightLog, log_file: &str, bar: &Progre
         .zip(&intervals)
         .map(|((&g, vals), ints)| Added {
             effect: groups[g].effect.to_string(),
-            group: group_names(&design, &candidates, &groups, chosen, g, &selection.weights),
+            group: group_names(&design, &candidates, &groups, &selection, g),
             coefficients: groups[g]
                 .params
                 .iter()
@@ -275,6 +282,7 @@ pub fn analyse(nominal: &Airframe, log: &FlightLog, log_file: &str, bar: &Progre
         patched,
         groups,
         selection,
+        dropped_after_refit,
         added,
         residual_before,
         residual_after,
@@ -341,21 +349,25 @@ fn group_names(
     design: &Design,
     candidates: &[Candidate],
     groups: &[Group],
-    chosen: &[usize],
+    selection: &Selection,
     g: usize,
-    weights: &[f64; 6],
 ) -> Vec<String> {
     let mut names: Vec<String> = groups[g].same_regressor.iter().map(|s| s.to_string()).collect();
     if !names.contains(&groups[g].effect.to_string()) {
         names.insert(0, groups[g].effect.to_string());
     }
-    let gram = regress::weighted(&design.channel_grams(false), weights);
+    // The step that added g: how much each rival would have improved the held-out score instead.
+    let Some(step) = selection.steps.iter().find(|s| s.added == Some(g)) else { return names };
+    let gain_of = |h: usize| step.candidates.iter().find(|c| c.group == h).map(|c| 1.0 - c.score_ratio);
+    let Some(own_gain) = gain_of(g) else { return names };
+    let gram = regress::weighted(&design.channel_grams(false), &selection.weights);
     let Some(theta) = regress::solve(&gram, &candidates[g].cols) else { return names };
     for (h, cand) in candidates.iter().enumerate() {
-        if h == g || chosen.contains(&h) {
+        if h == g || selection.chosen.contains(&h) {
             continue;
         }
-        if regress::explained(&gram, &candidates[g].cols, &theta, &cand.cols) >= SAME_GROUP_R2 {
+        let rival = gain_of(h).unwrap_or(0.0) >= SAME_GROUP_SHARE * own_gain;
+        if rival && regress::explained(&gram, &candidates[g].cols, &theta, &cand.cols) >= SAME_GROUP_R2 {
             for name in &groups[h].same_regressor {
                 if !names.iter().any(|n| n == name) {
                     names.push(name.to_string());

@@ -190,6 +190,14 @@ pub fn markdown(a: &Analysis) -> String {
         let _ = writeln!(s);
     }
 
+    for &g in &a.dropped_after_refit {
+        let _ = writeln!(
+            s,
+            "`{}` was chosen on the first linearisation but its interval held the nominal value once the \
+             patched model was refitted: dropped.\n",
+            a.groups[g].effect
+        );
+    }
     let _ = writeln!(s, "## What this data cannot tell apart\n");
     let _ = writeln!(
         s,
