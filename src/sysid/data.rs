@@ -74,8 +74,7 @@ impl Data {
         let mut total = 0.0;
         let mut start = 0;
         for k in 1..=self.rows.len() {
-            let split = k == self.rows.len()
-                || self.segment[self.rows[k].pt] != self.segment[self.rows[k - 1].pt];
+            let split = k == self.rows.len() || self.segment[self.rows[k].pt] != self.segment[self.rows[k - 1].pt];
             if split {
                 total += self.t(k - 1) - self.t(start);
                 start = k;
@@ -160,10 +159,14 @@ pub fn prepare(model: &Model, log: &[Sample]) -> Data {
             while hi + 1 < times.len() && times[hi + 1] <= tk + half_s {
                 hi += 1;
             }
-            let gyro: Vec<Vec3> = data.samples[first + lo..=first + hi].iter().map(|s| s.w_b_radps).collect();
-            if let Some((smooth, slope)) = kernel(&times[lo..=hi], tk, half_s) {
+            // One sample beyond the window on each side for the cubic integration rule.
+            if lo == 0 || hi + 1 >= times.len() {
+                continue;
+            }
+            let gyro: Vec<Vec3> = data.samples[first + lo - 1..=first + hi + 1].iter().map(|s| s.w_b_radps).collect();
+            if let Some((smooth, slope)) = kernel(&times[lo - 1..=hi + 1], tk, half_s) {
                 let w_dot = slope.iter().zip(&gyro).fold(Vec3::zeros(), |acc, (c, w)| acc + w * *c);
-                data.rows.push(Row { pt: first + k, lo: first + lo, smooth, slope, w_dot_meas_b_radps2: w_dot });
+                data.rows.push(Row { pt: first + k, lo: first + lo - 1, smooth, slope, w_dot_meas_b_radps2: w_dot });
             }
         }
     }
@@ -190,42 +193,71 @@ fn local_quadratic(times: &[f64], values: &[Vec3], k: usize, half_s: f64) -> Vec
 }
 
 /// Parabolic smoothing weights around `t0` and the matching slope weights (see the module notes),
-/// for uneven sample times.
+/// for uneven sample times. `times` holds the window plus one sample beyond it on each side (the
+/// slope weights are zero there).
 fn kernel(times: &[f64], t0: f64, half_s: f64) -> Option<(Vec<f64>, Vec<f64>)> {
     let n = times.len();
-    if n < 5 {
+    if n < 7 {
         return None;
     }
-    let width = |k: usize| {
-        let left = if k > 0 { times[k] - times[k - 1] } else { 0.0 };
-        let right = if k + 1 < n { times[k + 1] - times[k] } else { 0.0 };
-        0.5 * (left + right)
-    };
-    let total: f64 = (0..n).map(|k| (1.0 - ((times[k] - t0) / half_s).powi(2)).max(0.0) * width(k)).sum();
+    let inner = 1..n - 1;
+    let width = |k: usize| 0.5 * (times[k + 1] - times[k - 1]);
+    let h = |k: usize| (1.0 - ((times[k] - t0) / half_s).powi(2)).max(0.0);
+    let total: f64 = inner.clone().map(|k| h(k) * width(k)).sum();
     if total <= 0.0 {
         return None;
     }
     // Slope weights: −h'(τ) = 2τ/T², made exact for constants and straight lines.
-    let mut slope: Vec<f64> = (0..n).map(|k| 2.0 * (times[k] - t0) / (half_s * half_s) * width(k) / total).collect();
-    let mean = slope.iter().sum::<f64>() / n as f64;
-    slope.iter_mut().for_each(|c| *c -= mean);
+    let mut slope = vec![0.0; n];
+    for k in inner.clone() {
+        slope[k] = 2.0 * (times[k] - t0) / (half_s * half_s) * width(k) / total;
+    }
+    let mean = slope.iter().sum::<f64>() / (n - 2) as f64;
+    inner.clone().for_each(|k| slope[k] -= mean);
     let gain: f64 = slope.iter().zip(times).map(|(c, t)| c * (t - t0)).sum();
     if gain.abs() < 1e-12 {
         return None;
     }
     slope.iter_mut().for_each(|c| *c /= gain);
-    // Smoothing weights from the slope weights by summation by parts, so that
-    // Σ slope·x = Σ smooth·ẋ holds for the samples themselves (to the trapezoid rule on each
-    // sample interval), not only for the continuous kernels.
+    // Smoothing weights from the slope weights by summation by parts,
+    // Σ slope·x = −Σ_k C_k·(x_{k+1} − x_k) with C_k = Σ_{j≤k} slope_j, and each increment the
+    // integral of ẋ over its interval by the cubic through the four nearest samples. So
+    // Σ slope·x = Σ smooth·ẋ holds for the samples themselves to fourth order in the interval,
+    // not only for the continuous kernels.
     let mut cumulative = 0.0;
     let mut smooth = vec![0.0; n];
     for k in 0..n - 1 {
         cumulative += slope[k];
-        let share = -0.5 * cumulative * (times[k + 1] - times[k]);
-        smooth[k] += share;
-        smooth[k + 1] += share;
+        if cumulative == 0.0 {
+            continue;
+        }
+        if k >= 1 && k + 2 < n {
+            for (j, w) in cubic_interval_weights(&times[k - 1..=k + 2]).iter().enumerate() {
+                smooth[k - 1 + j] -= cumulative * w;
+            }
+        } else {
+            let share = 0.5 * (times[k + 1] - times[k]);
+            smooth[k] -= cumulative * share;
+            smooth[k + 1] -= cumulative * share;
+        }
     }
     Some((smooth, slope))
+}
+
+/// Weights of the four samples at `t` in `∫_{t[1]}^{t[2]} f` for the cubic through them
+/// (two-point Gauss-Legendre on the Lagrange basis, exact for cubics).
+fn cubic_interval_weights(t: &[f64]) -> [f64; 4] {
+    let (a, b) = (t[1], t[2]);
+    let half = 0.5 * (b - a);
+    let mid = 0.5 * (a + b);
+    let nodes = [mid - half / 3f64.sqrt(), mid + half / 3f64.sqrt()];
+    std::array::from_fn(|j| {
+        nodes
+            .iter()
+            .map(|&s| (0..4).filter(|&m| m != j).map(|m| (s - t[m]) / (t[j] - t[m])).product::<f64>())
+            .sum::<f64>()
+            * half
+    })
 }
 
 #[cfg(test)]
@@ -238,7 +270,7 @@ mod tests {
         let t0 = 1.0;
         let half = 0.05;
         // 200 Hz with ±10 % jitter, t0 on a sample.
-        let times: Vec<f64> = (-10..=10)
+        let times: Vec<f64> = (-11..=11)
             .map(|k: i32| t0 + 0.005 * k as f64 + if k % 2 == 0 { 0.0 } else { 0.0005 * (k % 3) as f64 })
             .collect();
         let values: Vec<Vec3> = times.iter().map(|t| Vec3::new(t * t * t, 2.0 * t, 0.0)).collect();
@@ -250,7 +282,6 @@ mod tests {
         assert!((w_dot.y - 2.0).abs() < 1e-9);
         // The smoothing of the derivative 3t² by the same weights agrees.
         let smoothed: f64 = smooth.iter().zip(&times).map(|(w, t)| w * 3.0 * t * t).sum();
-        assert!((smoothed - w_dot.x).abs() < 1e-5 * expected, "{smoothed} vs {}", w_dot.x);
-        assert!(smooth.iter().all(|w| *w >= 0.0));
+        assert!((smoothed - w_dot.x).abs() < 1e-12 * expected, "{smoothed} vs {}", w_dot.x);
     }
 }

@@ -30,6 +30,17 @@ pub struct Plan {
     pub seed: u64,
     /// Battery voltage at the start and the end of the flight (linear), V.
     pub vbat_v: (f64, f64),
+    pub pattern: Pattern,
+}
+
+/// Which manoeuvres the excitation flight repeats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Pattern {
+    /// Speed legs with climbs, descents and turns, a brake, a low hover, a climb (31 s).
+    #[default]
+    Standard,
+    /// Mostly low hover and low traverses near the ground, one fast pass at height (28 s).
+    NearGround,
 }
 
 impl Default for Plan {
@@ -41,6 +52,7 @@ impl Default for Plan {
             noise: SensorNoise::typical(),
             seed: 1,
             vbat_v: (16.8, 14.8),
+            pattern: Pattern::Standard,
         }
     }
 }
@@ -69,7 +81,8 @@ impl Recorder {
             return;
         }
         let reading = self.sensors.sample(model, state, inputs);
-        let speeds = self.sensors.rotor_speeds(model, state);
+        // A speed sensor reads no negative speed.
+        let speeds = self.sensors.rotor_speeds(model, state).into_iter().map(|w| w.max(0.0)).collect();
         let cmd = &inputs.rotor_cmd_radps[..model.rotor_count];
         self.samples.push(Sample::from_reading(&reading, speeds, cmd, inputs.vbat_v));
         while self.next_log_s <= state.t_s + 1e-9 {
@@ -118,7 +131,7 @@ pub fn open_loop_bursts(truth: &Airframe, plan: &Plan) -> FlightLog {
     while t + BURST_S <= plan.duration_s {
         let low = burst % 4 == 3;
         let height = if low { rng.gen_range(0.18..0.35) } else { rng.gen_range(2.0..10.0) };
-        let speed = if burst % 3 == 0 { rng.gen_range(0.0..1.0) } else { rng.gen_range(1.0..5.0) };
+        let speed = if burst.is_multiple_of(3) { rng.gen_range(0.0..1.0) } else { rng.gen_range(1.0..5.0) };
         let heading = rng.gen_range(0.0..TAU);
         let yaw0 = rng.gen_range(-3.0..3.0);
         let mut state = State::at_rest(Vec3::new(0.0, 0.0, -height), 0.0, model.gear_height_m);
@@ -169,9 +182,22 @@ pub const TAKEOFF_S: f64 = 5.0;
 /// Amplitude of the null-space perturbation, as a fraction of ω² (upper +, lower −).
 pub const NULL_SPACE_AMPLITUDE: f64 = 0.25;
 
-fn pattern() -> (Vec<Leg>, f64) {
-    let velocity = |v: [f64; 3], yaw: YawSetpoint| Setpoint { position_n_m: None, velocity_n_mps: Some(Vec3::from(v)), yaw };
+fn pattern(which: Pattern) -> (Vec<Leg>, f64) {
+    let velocity =
+        |v: [f64; 3], yaw: YawSetpoint| Setpoint { position_n_m: None, velocity_n_mps: Some(Vec3::from(v)), yaw };
     let hold = |z: f64| Setpoint::hold(Vec3::new(0.0, 0.0, -z), 0.0);
+    if which == Pattern::NearGround {
+        let low_at = |x: f64| Setpoint::hold(Vec3::new(x, 0.0, -LOW_HOVER_HEIGHT_M), 0.0);
+        let legs = vec![
+            Leg { start_s: 0.0, setpoint: low_at(0.0) },
+            Leg { start_s: 9.0, setpoint: low_at(3.0) },
+            Leg { start_s: 14.0, setpoint: low_at(0.0) },
+            Leg { start_s: 19.0, setpoint: hold(CRUISE_HEIGHT_M) },
+            Leg { start_s: 22.0, setpoint: velocity([4.0, 0.0, 0.0], YawSetpoint::Rate(0.8)) },
+            Leg { start_s: 25.0, setpoint: velocity([-4.0, 0.0, 0.0], YawSetpoint::Angle(0.0)) },
+        ];
+        return (legs, 28.0);
+    }
     let legs = vec![
         Leg { start_s: 0.0, setpoint: velocity([6.0, 0.0, 0.0], YawSetpoint::Rate(0.8)) },
         Leg { start_s: 5.0, setpoint: velocity([-3.0, 4.0, -1.0], YawSetpoint::Angle(1.0)) },
@@ -184,11 +210,11 @@ fn pattern() -> (Vec<Leg>, f64) {
 }
 
 /// The setpoint at flight time `t_s`.
-fn setpoint_at(t_s: f64) -> Setpoint {
+fn setpoint_at(which: Pattern, t_s: f64) -> Setpoint {
     if t_s < TAKEOFF_S {
         return Setpoint::hold(Vec3::new(0.0, 0.0, -CRUISE_HEIGHT_M), 0.0);
     }
-    let (legs, period) = pattern();
+    let (legs, period) = pattern(which);
     let tau = (t_s - TAKEOFF_S).rem_euclid(period);
     legs.iter().rev().find(|l| l.start_s <= tau).map(|l| l.setpoint).unwrap_or(legs[0].setpoint)
 }
@@ -209,7 +235,7 @@ pub fn excitation_flight(truth: &Airframe, plan: &Plan) -> FlightLog {
     let mut state = State::at_rest(Vec3::zeros(), 0.0, model.gear_height_m);
     let dt = plan.physics_dt_s;
     while state.t_s < plan.duration_s {
-        let sp = setpoint_at(state.t_s);
+        let sp = setpoint_at(plan.pattern, state.t_s);
         let cmd = cascade.update(&sp, &Estimate::from_state(&state), dt);
         let a = if state.t_s > TAKEOFF_S { null_space_signal(state.t_s) } else { 0.0 };
         let perturbed: Vec<f64> = (0..model.rotor_count)

@@ -43,13 +43,24 @@ pub fn predictions(model: &Model, data: &Data) -> Vec<(Vec3, Vec3)> {
     data.rows
         .par_iter()
         .map(|row| {
-            let torque = row
-                .smooth
-                .iter()
-                .enumerate()
-                .fold(Vec3::zeros(), |acc, (k, w)| acc + points[row.lo + k].1 * *w);
+            let torque =
+                row.smooth.iter().enumerate().fold(Vec3::zeros(), |acc, (k, w)| acc + points[row.lo + k].1 * *w);
             (points[row.pt].0, torque)
         })
+        .collect()
+}
+
+/// The model's external torque `τ` (without `ω × Iω`), smoothed, row by row, N·m.
+pub fn smoothed_torque(model: &Model, data: &Data) -> Vec<Vec3> {
+    let points: Vec<Vec3> = data
+        .states
+        .par_iter()
+        .zip(data.vbat_v.par_iter())
+        .map(|(state, &vbat)| model.terms(state, &state.rotor_speed_radps, vbat).torque_b())
+        .collect();
+    data.rows
+        .par_iter()
+        .map(|row| row.smooth.iter().enumerate().fold(Vec3::zeros(), |acc, (k, w)| acc + points[row.lo + k] * *w))
         .collect()
 }
 
@@ -57,12 +68,7 @@ pub fn predictions(model: &Model, data: &Data) -> Vec<(Vec3, Vec3)> {
 pub fn measurements(model: &Model, data: &Data) -> Vec<(Vec3, Vec3)> {
     data.rows
         .iter()
-        .map(|row| {
-            (
-                data.samples[row.pt].accel_b_mps2 * model.mass_kg,
-                model.inertia_kgm2 * row.w_dot_meas_b_radps2,
-            )
-        })
+        .map(|row| (data.samples[row.pt].accel_b_mps2 * model.mass_kg, model.inertia_kgm2 * row.w_dot_meas_b_radps2))
         .collect()
 }
 
@@ -259,7 +265,10 @@ impl Param {
             airframe.effects.set(name, *self != Param::GroundEffect || v > 0.5).expect("known effect name");
         }
         let aero = &mut airframe.aero;
-        let scale_all = |single: &mut f64, arms: &mut [crate::airframe::Arm], pick: fn(&mut crate::airframe::Arm) -> &mut Option<Vec<f64>>, scale: f64| {
+        let scale_all = |single: &mut f64,
+                         arms: &mut [crate::airframe::Arm],
+                         pick: fn(&mut crate::airframe::Arm) -> &mut Option<Vec<f64>>,
+                         scale: f64| {
             *single *= scale;
             for arm in arms.iter_mut() {
                 if let Some(values) = pick(arm) {
@@ -293,7 +302,8 @@ impl Param {
             Param::InertiaScale(reference) => {
                 let i = &mut airframe.body.inertia_kgm2;
                 let m = reference * v;
-                (i.xx, i.yy, i.zz, i.xy, i.yz, i.xz) = (m[(0, 0)], m[(1, 1)], m[(2, 2)], m[(0, 1)], m[(1, 2)], m[(0, 2)]);
+                (i.xx, i.yy, i.zz, i.xy, i.yz, i.xz) =
+                    (m[(0, 0)], m[(1, 1)], m[(2, 2)], m[(0, 1)], m[(1, 2)], m[(0, 2)]);
             }
         }
     }
@@ -433,6 +443,20 @@ pub fn column(model: &Model, data: &Data, base: &[Channels], param: &Param) -> V
         residuals(&m, data)
     };
     match param {
+        // The measured side's derivative (m·a_meas, I·ω̇_meas) carries the sensor noise, which
+        // would bias the fit toward zero (errors in variables); the model's prediction of the same
+        // quantity stands in for it. The refinement rounds converge to the exact solution.
+        Param::Mass => predictions(model, data)
+            .iter()
+            .map(|(f, _)| {
+                let a = -f / model.mass_kg;
+                [a.x, a.y, a.z, 0.0, 0.0, 0.0]
+            })
+            .collect(),
+        Param::InertiaScale(_) => {
+            let s = param.value(model);
+            smoothed_torque(model, data).iter().map(|t| [0.0, 0.0, 0.0, -t.x / s, -t.y / s, -t.z / s]).collect()
+        }
         Param::GroundEffect => {
             let mut without = model.clone();
             without.effects.ground_effect = false;

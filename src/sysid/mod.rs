@@ -195,10 +195,12 @@ pub fn analyse(nominal: &Airframe, log: &FlightLog, log_file: &str, bar: &Progre
     bar.inc(4);
 
     let not_identifiable = unidentifiable(&model0, &data, &groups, &design, &cols);
+    let cols = &cols;
 
     // Close the loop: patch, re-linearise at the patched model, refit; intervals at the last round.
-    // A group whose final interval holds its nominal value after all (its early column was a poor
-    // linearisation standing in for another group's) is dropped and the rest refitted.
+    // A group whose final interval holds its nominal value after all, or whose final change is
+    // below the resolution floor (its early column was a poor linearisation standing in for
+    // another group's), is dropped and the rest refitted.
     bar.set_message("refining");
     let mut chosen = selection.chosen.clone();
     let (values, intervals) = loop {
@@ -210,14 +212,26 @@ pub fn analyse(nominal: &Airframe, log: &FlightLog, log_file: &str, bar: &Progre
             .collect();
         let (values, intervals) = refine(&model0, &data, &split, &groups, &chosen, start, &floors);
         bar.inc(1);
+        let held = design.channel_grams(true);
+        let n_held = design.rows(true).max(1) as f64;
         let keep: Vec<bool> = chosen
             .iter()
             .zip(&intervals)
-            .map(|(&g, ints)| {
-                groups[g].params.iter().zip(ints).any(|(p, (lo, hi))| {
+            .zip(&values)
+            .map(|((&g, ints), vals)| {
+                let params = &groups[g].params;
+                let significant = params.iter().zip(ints).any(|(p, (lo, hi))| {
                     let p0 = p.value(&model0);
                     !(*lo <= p0 && p0 <= *hi)
-                })
+                });
+                let change = nalgebra::DVector::from_iterator(
+                    params.len(),
+                    params.iter().zip(vals).map(|(p, v)| v - p.value(&model0)),
+                );
+                let visible = (0..6).any(|c| {
+                    (regress::contribution(&held[c], &cols[g], &change) / n_held).sqrt() >= floors.resolution[c]
+                });
+                significant && visible
             })
             .collect();
         if keep.iter().all(|k| *k) {
@@ -226,8 +240,7 @@ pub fn analyse(nominal: &Airframe, log: &FlightLog, log_file: &str, bar: &Progre
         chosen = chosen.iter().zip(&keep).filter(|(_, k)| **k).map(|(g, _)| *g).collect();
     };
     let chosen = &chosen;
-    let dropped_after_refit: Vec<usize> =
-        selection.chosen.iter().copied().filter(|g| !chosen.contains(g)).collect();
+    let dropped_after_refit: Vec<usize> = selection.chosen.iter().copied().filter(|g| !chosen.contains(g)).collect();
     bar.set_message("patched airframe");
     let mut patched = nominal.clone();
     for (&g, vals) in chosen.iter().zip(&values) {
@@ -328,14 +341,17 @@ fn refine(
         let Some(delta) = regress::solve(&regress::weighted(&fit, &weights), &all) else { break };
         let last = round + 1 == REFINE_ROUNDS;
         let draws = if last { design.bootstrap(&all, &weights, regress::BOOTSTRAP_RESAMPLES) } else { Vec::new() };
+        // The linearisation point is what the model holds (the ground-effect gain is always 1
+        // there: the model has the formula or nothing), not the value asked for.
         let mut k = 0;
         for (vals, ints) in values.iter_mut().zip(intervals.iter_mut()) {
             for (v, int) in vals.iter_mut().zip(ints.iter_mut()) {
+                let held = params[k].value(&model);
                 if last {
                     let (lo, hi) = regress::percentile_interval(&draws, k);
-                    *int = (*v + lo, *v + hi);
+                    *int = (held + lo, held + hi);
                 }
-                *v += delta[k];
+                *v = held + delta[k];
                 k += 1;
             }
         }
@@ -379,7 +395,13 @@ fn group_names(
 }
 
 /// Candidates the log cannot inform: a zero column, or no excitation of what they need.
-fn unidentifiable(model: &Model, data: &Data, groups: &[Group], design: &Design, cols: &[Vec<usize>]) -> Vec<(String, String)> {
+fn unidentifiable(
+    model: &Model,
+    data: &Data,
+    groups: &[Group],
+    design: &Design,
+    cols: &[Vec<usize>],
+) -> Vec<(String, String)> {
     let mut out = Vec::new();
     let fit = design.channel_grams(false);
     for (g, c) in groups.iter().zip(cols) {
@@ -393,13 +415,11 @@ fn unidentifiable(model: &Model, data: &Data, groups: &[Group], design: &Design,
         .iter()
         .map(|s| -(s.p_n_m.z) - model.rotors().iter().map(|r| r.p_b_m.z).fold(f64::MIN, f64::max))
         .fold(f64::INFINITY, f64::min);
-    if model.effects.ground_effect || lowest_rotor_m > 4.0 * model.rotor_radius_m {
-        if !model.effects.ground_effect {
-            out.push((
-                "ground_effect".into(),
-                format!("no sample within 4 rotor radii of the ground (lowest rotor {lowest_rotor_m:.2} m)"),
-            ));
-        }
+    if !model.effects.ground_effect && lowest_rotor_m > 4.0 * model.rotor_radius_m {
+        out.push((
+            "ground_effect".into(),
+            format!("no sample within 4 rotor radii of the ground (lowest rotor {lowest_rotor_m:.2} m)"),
+        ));
     }
     if !data.has_vbat {
         out.push(("battery_sag".into(), "the log has no `vbat_v` column".into()));
@@ -415,10 +435,7 @@ fn unidentifiable(model: &Model, data: &Data, groups: &[Group], design: &Design,
     if !data.has_commands {
         out.push(("motor_lag".into(), "the log has no rotor commands (`w1_cmd_radps` …)".into()));
     }
-    out.push((
-        "coriolis".into(),
-        "kinematics: it never shows in an accelerometer-based force residual".into(),
-    ));
+    out.push(("coriolis".into(), "kinematics: it never shows in an accelerometer-based force residual".into()));
     out
 }
 

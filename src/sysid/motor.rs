@@ -89,7 +89,7 @@ pub fn fit(model: &Model, data: &Data, split: &Split) -> MotorFit {
     let rmse_after = rmse(&sums, held_chunks.iter().copied(), held_rows, tau_fit);
     let gain = 1.0 - rmse_after / rmse_before.max(1e-300);
     let excludes_nominal = ci95.0 > tau_nominal_s || ci95.1 < tau_nominal_s;
-    let (accepted, verdict) = if !(tau > 0.0) {
+    let (accepted, verdict) = if tau.is_nan() || tau <= 0.0 {
         (false, format!("fitted τ_m = {tau:.4} s is not physical"))
     } else if gain < MIN_GAIN {
         (false, format!("held-out RMSE falls by {:.1} % (< {:.0} %)", 100.0 * gain.max(0.0), 100.0 * MIN_GAIN))

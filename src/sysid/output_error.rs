@@ -55,7 +55,7 @@ fn rows_of(samples: &[Sample], use_commands: bool) -> Vec<CommandRow> {
             t_s: s.t_s,
             rotor_cmd_radps: match (&s.rotor_cmd_radps, use_commands) {
                 (Some(cmd), true) => cmd.clone(),
-                _ => s.rotor_speed_radps.clone(),
+                _ => s.rotor_speed_radps.iter().map(|w| w.max(0.0)).collect(),
             },
             vbat_v: s.vbat_v.unwrap_or(crate::replay::NOMINAL_VBAT_V),
         })

@@ -269,7 +269,10 @@ mod tests {
         });
         let g = x.tr_mul(&x);
         let full = solve(&g, &[0, 1, 2]).unwrap();
-        assert!((full[0] - 2.0).abs() < 1e-9 && (full[1] + 3.0).abs() < 1e-6 && (full[2] - 0.01).abs() < 1e-9, "{full}");
+        assert!(
+            (full[0] - 2.0).abs() < 1e-9 && (full[1] + 3.0).abs() < 1e-6 && (full[2] - 0.01).abs() < 1e-9,
+            "{full}"
+        );
         assert!(sse(&g, &[0, 1, 2], &full) < 1e-18);
         let partial = solve(&g, &[0, 2]).unwrap();
         assert!(sse(&g, &[0, 2], &partial) > 0.0);

@@ -47,10 +47,13 @@ pub fn json(a: &Analysis) -> serde_json::Value {
 pub fn write(a: &Analysis, dir: &Path) -> anyhow::Result<()> {
     let path = |name: &str| dir.join(name);
     let text = a.patched.to_toml_string();
-    std::fs::write(path(AIRFRAME_OUT), &text).with_context(|| format!("{}: cannot write", path(AIRFRAME_OUT).display()))?;
+    std::fs::write(path(AIRFRAME_OUT), &text)
+        .with_context(|| format!("{}: cannot write", path(AIRFRAME_OUT).display()))?;
     let json = serde_json::to_string_pretty(&json(a))? + "\n";
-    std::fs::write(path(REPORT_JSON), json).with_context(|| format!("{}: cannot write", path(REPORT_JSON).display()))?;
-    std::fs::write(path(REPORT_MD), markdown(a)).with_context(|| format!("{}: cannot write", path(REPORT_MD).display()))?;
+    std::fs::write(path(REPORT_JSON), json)
+        .with_context(|| format!("{}: cannot write", path(REPORT_JSON).display()))?;
+    std::fs::write(path(REPORT_MD), markdown(a))
+        .with_context(|| format!("{}: cannot write", path(REPORT_MD).display()))?;
     plots(a, dir)
 }
 
@@ -106,16 +109,23 @@ pub fn markdown(a: &Analysis) -> String {
         );
     }
     for e in &a.added {
-        let coefs: Vec<String> =
-            e.coefficients.iter().map(|(n, v, (lo, hi))| format!("{n} = {v:.4e} (95 % CI {lo:.4e} … {hi:.4e})")).collect();
+        let coefs: Vec<String> = e
+            .coefficients
+            .iter()
+            .map(|(n, v, (lo, hi))| format!("{n} = {v:.4e} (95 % CI {lo:.4e} … {hi:.4e})"))
+            .collect();
         let alike = if e.group.len() > 1 {
-            format!(" The data cannot tell it apart from: {}.", e.group.iter().filter(|g| **g != e.effect).cloned().collect::<Vec<_>>().join(", "))
+            format!(
+                " The data cannot tell it apart from: {}.",
+                e.group.iter().filter(|g| **g != e.effect).cloned().collect::<Vec<_>>().join(", ")
+            )
         } else {
             String::new()
         };
         let _ = writeln!(s, "- **{}** added: {}.{alike}", e.effect, coefs.join("; "));
     }
-    let _ = writeln!(s, "\n## Held-out gap (equation error)\n\n| channel | before | after | shrink |\n|---|---|---|---|");
+    let _ =
+        writeln!(s, "\n## Held-out gap (equation error)\n\n| channel | before | after | shrink |\n|---|---|---|---|");
     let _ = writeln!(
         s,
         "| force ‖r_F‖ [N] | {:.4} | {:.4} | {:.0} % |",
@@ -130,9 +140,9 @@ pub fn markdown(a: &Analysis) -> String {
         a.gap_after.torque_rmse_nm,
         pct_shrink(a.gap_before.torque_rmse_nm, a.gap_after.torque_rmse_nm)
     );
-    for c in 0..6 {
+    for (c, name) in CHANNEL_NAMES.iter().enumerate() {
         let (b, f) = (a.gap_before.channel_rmse[c], a.gap_after.channel_rmse[c]);
-        let _ = writeln!(s, "| {} | {b:.5} | {f:.5} | {:.0} % |", CHANNEL_NAMES[c], pct_shrink(b, f));
+        let _ = writeln!(s, "| {name} | {b:.5} | {f:.5} | {:.0} % |", pct_shrink(b, f));
     }
     if let Some(m) = &a.motor {
         let _ = writeln!(
@@ -154,7 +164,14 @@ pub fn markdown(a: &Analysis) -> String {
             let _ = writeln!(
                 s,
                 "| {:.2} s | {} | {:.4} → {:.4} | {:.4} → {:.4} | {:.3} → {:.3} |",
-                b.horizon_s, b.starts, b.position_m, f.position_m, b.velocity_mps, f.velocity_mps, b.attitude_deg, f.attitude_deg
+                b.horizon_s,
+                b.starts,
+                b.position_m,
+                f.position_m,
+                b.velocity_mps,
+                f.velocity_mps,
+                b.attitude_deg,
+                f.attitude_deg
             );
         }
         let _ = writeln!(
@@ -173,7 +190,11 @@ pub fn markdown(a: &Analysis) -> String {
 
     let _ = writeln!(s, "\n## Selection\n");
     for (k, step) in a.selection.steps.iter().enumerate() {
-        let _ = writeln!(s, "Step {}:\n\n| candidate | held-out score | best channel | verdict |\n|---|---|---|---|", k + 1);
+        let _ = writeln!(
+            s,
+            "Step {}:\n\n| candidate | held-out score | best channel | verdict |\n|---|---|---|---|",
+            k + 1
+        );
         for c in &step.candidates {
             let _ = writeln!(
                 s,
@@ -205,7 +226,12 @@ pub fn markdown(a: &Analysis) -> String {
          times v_p per rotor): any fitted drag is reported under all three names."
     );
     for e in a.added.iter().filter(|e| e.group.len() > 1) {
-        let _ = writeln!(s, "- `{}` is one group with {} on this log.", e.effect, e.group.iter().filter(|g| **g != e.effect).map(|g| format!("`{g}`")).collect::<Vec<_>>().join(", "));
+        let _ = writeln!(
+            s,
+            "- `{}` is one group with {} on this log.",
+            e.effect,
+            e.group.iter().filter(|g| **g != e.effect).map(|g| format!("`{g}`")).collect::<Vec<_>>().join(", ")
+        );
     }
     for (name, why) in &a.not_identifiable {
         let _ = writeln!(s, "- `{name}`: {why}.");
@@ -292,9 +318,15 @@ fn panel_plot(path: &Path, title: &str, t: &[f64], panels: &[(String, Vec<Series
     let root = SVGBackend::new(path, (1100, 300 * panels.len() as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let areas = root.split_evenly((panels.len(), 1));
-    let (t0, t1) = (t.first().copied().unwrap_or(0.0), t.last().copied().unwrap_or(1.0).max(t.first().copied().unwrap_or(0.0) + 1e-3));
+    let (t0, t1) = (
+        t.first().copied().unwrap_or(0.0),
+        t.last().copied().unwrap_or(1.0).max(t.first().copied().unwrap_or(0.0) + 1e-3),
+    );
     for (k, (area, (label, series))) in areas.iter().zip(panels).enumerate() {
-        let (mut lo, mut hi) = series.iter().flat_map(|s| s.2.iter()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
+        let (mut lo, mut hi) = series
+            .iter()
+            .flat_map(|s| s.2.iter())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
         if !(lo.is_finite() && hi.is_finite()) || hi - lo < 1e-12 {
             lo -= 1.0;
             hi += 1.0;

@@ -176,7 +176,11 @@ pub fn stepwise(design: &Design, candidates: &[Candidate], floors: &Floors, phys
             });
             let bic1 = bic(sse(&fit_w, tcols, theta), sets.n_fit * 6.0, tcols.len());
             entry.verdict = if entry.best_channel_gain < MIN_GAIN || entry.score_ratio >= 1.0 {
-                format!("held-out RMSE falls by {:.1} % at best (< {:.0} %)", 100.0 * entry.best_channel_gain.max(0.0), 100.0 * MIN_GAIN)
+                format!(
+                    "held-out RMSE falls by {:.1} % at best (< {:.0} %)",
+                    100.0 * entry.best_channel_gain.max(0.0),
+                    100.0 * MIN_GAIN
+                )
             } else if bic1 >= bic0 {
                 "BIC does not fall".into()
             } else if !visible {
@@ -232,7 +236,8 @@ pub fn stepwise(design: &Design, candidates: &[Candidate], floors: &Floors, phys
 /// The coefficients of the chosen groups fitted together with `weights`, group by group.
 pub fn coefficients(design: &Design, candidates: &[Candidate], chosen: &[usize], weights: &[f64; 6]) -> Vec<Vec<f64>> {
     let cols = columns_of(candidates, chosen);
-    let theta = solve(&weighted(&design.channel_grams(false), weights), &cols).unwrap_or_else(|| DVector::zeros(cols.len()));
+    let theta =
+        solve(&weighted(&design.channel_grams(false), weights), &cols).unwrap_or_else(|| DVector::zeros(cols.len()));
     let mut k = 0;
     chosen
         .iter()
