@@ -3,5 +3,7 @@
 
 mod cli;
 mod common;
+mod mavlink;
 mod purity;
+mod scenario;
 mod sysid;
