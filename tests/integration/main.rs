@@ -6,3 +6,4 @@ mod common;
 mod mavlink;
 mod purity;
 mod scenario;
+mod sysid;
