@@ -69,6 +69,12 @@ pub struct Sim {
     step_error_reported: bool,
 }
 
+/// PARAM_VALUE of parameter `i` of the table.
+fn param_value_of(params: &Params, i: usize) -> Payload {
+    let p = &params.all()[i];
+    codec::param_value(&p.name, p.wire_value(), p.kind.mav_type(), params.len() as u16, i as u16)
+}
+
 fn unix_us() -> u64 {
     SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_micros() as u64).unwrap_or(0)
 }
@@ -392,15 +398,11 @@ impl Sim {
         let link_s = self.link_s();
         let view = self.view();
         let params = &self.commander.params;
-        let count = params.len() as u16;
         let out = &mut self.replies;
         match inbound {
             Inbound::ParamRequestList => {
-                for (i, p) in params.all().iter().enumerate() {
-                    out.push(Reply::to(
-                        from,
-                        codec::param_value(&p.name, p.wire_value(), p.kind.mav_type(), count, i as u16),
-                    ));
+                for i in 0..params.len() {
+                    out.push(Reply::to(from, param_value_of(params, i)));
                 }
             }
             Inbound::ParamRequestRead { name, index } => {
@@ -410,11 +412,7 @@ impl Sim {
                 };
                 match found {
                     Some(i) => {
-                        let p = &params.all()[i];
-                        out.push(Reply::to(
-                            from,
-                            codec::param_value(&p.name, p.wire_value(), p.kind.mav_type(), count, i as u16),
-                        ));
+                        out.push(Reply::to(from, param_value_of(params, i)));
                     }
                     None => out.push(Reply::to(
                         from,
@@ -472,28 +470,12 @@ impl Sim {
         };
         let params = &self.commander.params;
         match result {
-            Ok(i) => {
-                let p = &params.all()[i];
-                self.replies.push(Reply::all(codec::param_value(
-                    &p.name,
-                    p.wire_value(),
-                    p.kind.mav_type(),
-                    params.len() as u16,
-                    i as u16,
-                )));
-            }
+            Ok(i) => self.replies.push(Reply::all(param_value_of(params, i))),
             Err(why) => {
                 self.replies.push(Reply::all(codec::statustext(MavSeverity::MAV_SEVERITY_ERROR, &why)));
                 // Echo the current value so the client sees the set did not happen.
                 if let Some(i) = params.index_of(name) {
-                    let p = &params.all()[i];
-                    self.replies.push(Reply::all(codec::param_value(
-                        &p.name,
-                        p.wire_value(),
-                        p.kind.mav_type(),
-                        params.len() as u16,
-                        i as u16,
-                    )));
+                    self.replies.push(Reply::all(param_value_of(params, i)));
                 }
             }
         }

@@ -38,3 +38,26 @@ def wait_for(pred, timeout_s, what, poll_s=0.01):
             return v
         time.sleep(poll_s)
     fail("timeout after %.1f s waiting for %s" % (timeout_s, what))
+
+
+def recv(conn, type_, timeout_s, cond=None):
+    """The next message of type_ (a name or a list) on conn that satisfies cond, or None."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        msg = conn.recv_match(type=type_, blocking=True, timeout=0.1)
+        if msg is not None and (cond is None or cond(msg)):
+            return msg
+    return None
+
+
+def command(conn, target, cmd, *params, expect=None, tries=3):
+    """COMMAND_LONG with retries (confirmation 0, 1, ...) until its ACK; returns the result."""
+    p = list(params) + [0.0] * (7 - len(params))
+    for confirmation in range(tries):
+        conn.mav.command_long_send(target[0], target[1], cmd, confirmation, *p)
+        ack = recv(conn, "COMMAND_ACK", 1.5, lambda x: x.command == cmd)
+        if ack is not None:
+            if expect is not None and ack.result != expect:
+                fail("command %d: result %d, expected %d" % (cmd, ack.result, expect))
+            return ack.result
+    fail("no COMMAND_ACK for command %d" % cmd)

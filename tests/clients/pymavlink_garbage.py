@@ -8,6 +8,7 @@ import socket
 import struct
 import time
 
+import common
 from common import args, check, fail, wait_for
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink2
@@ -19,21 +20,10 @@ m.wait_heartbeat(timeout=5)
 mav = m.mav
 
 def recv(type_, timeout, cond=None):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        msg = m.recv_match(type=type_, blocking=True, timeout=0.1)
-        if msg is not None and (cond is None or cond(msg)):
-            return msg
-    return None
+    return common.recv(m, type_, timeout, cond)
 
 def command(cmd, *p):
-    p = list(p) + [0.0] * (7 - len(p))
-    for confirmation in range(3):
-        mav.command_long_send(S, C, cmd, confirmation, *p)
-        ack = recv("COMMAND_ACK", 1.5, lambda x: x.command == cmd)
-        if ack is not None:
-            return ack.result
-    fail("no ACK for command %d" % cmd)
+    return common.command(m, (S, C), cmd, *p)
 
 check(command(400, 1) == 0, "armed")
 nan = float("nan")

@@ -7,6 +7,7 @@ import math
 import struct
 import time
 
+import common
 from common import args, check, fail, wait_for
 from pymavlink import mavutil
 
@@ -26,23 +27,23 @@ check(hb.custom_mode == (4 << 16) | (3 << 24) and not hb.base_mode & 128, "boot:
 # Sequence numbers increase by one per message on a link.
 seqs = []
 def collect():
-    msg = m.recv_msg()
-    if msg is not None and msg.get_srcSystem() == a.sysid:
-        seqs.append(msg.get_seq())
-    return len(seqs) >= 50
+    while len(seqs) < 50:
+        msg = m.recv_msg()
+        if msg is None:
+            return False
+        if msg.get_srcSystem() == a.sysid:
+            seqs.append(msg.get_seq())
+    return True
 wait_for(collect, 10, "50 messages")
 check(all((b - a_) % 256 == 1 for a_, b in zip(seqs, seqs[1:])), "sequence increments by 1")
 check(m.WIRE_PROTOCOL_VERSION == "2.0", "MAVLink 2 framing")
 
 S, C = a.sysid, 1
+while m.recv_msg() is not None:  # the telemetry that queued up meanwhile
+    pass
 
 def recv(type_, timeout=3.0, cond=None):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        msg = m.recv_match(type=type_, blocking=True, timeout=0.1)
-        if msg is not None and (cond is None or cond(msg)):
-            return msg
-    return None
+    return common.recv(m, type_, timeout, cond)
 
 def command(cmd, *params, confirmation=0, expect=None):
     p = list(params) + [0.0] * (7 - len(params))

@@ -9,7 +9,7 @@ import time
 # upgrades from 1 to 2, and the new one has no key).
 os.environ["MAVLINK20"] = "1"
 
-from common import args, check, fail, wait_for
+from common import args, check, fail, recv, wait_for
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -22,14 +22,6 @@ good = mavutil.mavlink_connection("udpin:127.0.0.1:%d" % a.port, source_system=2
 good.setup_signing(key, sign_outgoing=True, link_id=1)
 hb = good.wait_heartbeat(timeout=5)
 check(hb is not None and hb.get_signed(), "signed HEARTBEAT accepted by pymavlink with the key")
-
-def recv(conn, type_, timeout, cond=None):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        m = conn.recv_match(type=type_, blocking=True, timeout=0.1)
-        if m is not None and (cond is None or cond(m)):
-            return m
-    return None
 
 good.mav.command_long_send(S, C, 31999, 0, 0, 0, 0, 0, 0, 0, 0)
 ack = recv(good, "COMMAND_ACK", 3, lambda m: m.command == 31999)
