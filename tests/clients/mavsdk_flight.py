@@ -11,7 +11,7 @@ from mavsdk.plugins.offboard import Offboard, PositionNedYaw, VelocityNedYaw
 from mavsdk.plugins.param import Param
 from mavsdk.plugins.telemetry import Telemetry
 
-a = args()
+a = args({"--default-of-loss": dict(action="store_true", help="keep COM_OF_LOSS_T at PX4's 1 s")})
 # Waits are in simulated seconds; the wall-clock deadline is that over the speedup, plus slack.
 def sim(s):
     return s / a.speedup + 5.0
@@ -49,7 +49,8 @@ check(True, "took off to 5 m (within 0.3 m)")
 
 # MAVSDK streams offboard setpoints at 20 Hz of wall time; COM_OF_LOSS_T counts simulated time.
 # Faster than real time, scale the timeout as PX4's docs advise for lockstep (>= PX4's 1 s).
-param.set_param_float("COM_OF_LOSS_T", max(1.0, 0.5 * a.speedup))
+if not a.default_of_loss:
+    param.set_param_float("COM_OF_LOSS_T", min(60.0, max(1.0, 0.5 * a.speedup)))  # PX4 range 0..60 s
 # Offboard position: one setpoint before start (PX4 rule), then fly a corner.
 offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -5.0, 0.0))
 offboard.start()
@@ -92,12 +93,15 @@ check(all(abs(d.latitude_deg - u.latitude_deg) < 1e-7 and abs(d.longitude_deg - 
 mission.start_mission()
 closest = [float("inf")] * 4
 targets = [(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)]
-def progress():
-    p = pos()
+# Every position update (20 Hz of simulated time), not wall-clock polls: at high speedups a poll
+# every 10 ms of wall time would see the vehicle only every few metres.
+def on_position(pv, _user):
+    p = pv.position
     for i, (n, e) in enumerate(targets):
         closest[i] = min(closest[i], math.dist((p.north_m, p.east_m, p.down_m), (n, e, -5.0)))
-    return mission.is_mission_finished()
-wait_for(progress, sim(80.0), "mission finished")
+subscription = telemetry.subscribe_position_velocity_ned(on_position)
+wait_for(mission.is_mission_finished, sim(80.0), "mission finished")
+telemetry.unsubscribe_position_velocity_ned(subscription)
 check(all(c <= 0.3 for c in closest), "every mission corner passed within 0.3 m: %s" % ["%.2f" % c for c in closest])
 prog = mission.mission_progress()
 check(prog.current == prog.total == 4, "mission progress %d/%d" % (prog.current, prog.total))
