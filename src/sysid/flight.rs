@@ -6,18 +6,13 @@
 //!   climb back), with a perturbation added to the autopilot's rotor commands along the
 //!   allocation's null space (upper against lower rotors at constant thrust and torque), which a
 //!   minimum-norm allocation never excites and coaxial interference needs.
-//! - `open_loop_bursts`: short open-loop bursts around hover, each started from a designed state
-//!   (speed, height, yaw rate) and separated by a time gap, with rotor-command perturbations that
-//!   excite roll, pitch, yaw, thrust and the null space.
 
 use crate::airframe::Airframe;
 use crate::autopilot::{Cascade, Estimate, Setpoint, YawSetpoint};
 use crate::flightlog::{FlightLog, Sample};
-use crate::math::{quat_from_rpy, Vec3};
+use crate::math::Vec3;
 use crate::physics::sensors::{SensorNoise, Sensors};
 use crate::physics::{step, Inputs, Model, State, MAX_ROTORS};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use std::f64::consts::TAU;
 
 /// What to fly and log.
@@ -116,54 +111,6 @@ pub fn perturbation(model: &Model, amplitudes: &[f64; 5]) -> [f64; MAX_ROTORS] {
         out[i] += patterns.iter().zip(amplitudes).map(|(a, b)| a * b).sum::<f64>();
     }
     out
-}
-
-/// Open-loop bursts (module notes). Each burst lasts `BURST_S`, then time jumps by `GAP_S`.
-pub fn open_loop_bursts(truth: &Airframe, plan: &Plan) -> FlightLog {
-    const BURST_S: f64 = 2.5;
-    const GAP_S: f64 = 0.5;
-    let model = truth.model();
-    let mut rng = ChaCha8Rng::seed_from_u64(plan.seed ^ 0xb0b0);
-    let mut recorder = Recorder::new(plan);
-    let hover = model.hover_speed_radps();
-    let mut t = 0.0;
-    let mut burst = 0usize;
-    while t + BURST_S <= plan.duration_s {
-        let low = burst % 4 == 3;
-        let height = if low { rng.gen_range(0.18..0.35) } else { rng.gen_range(2.0..10.0) };
-        let speed = if burst.is_multiple_of(3) { rng.gen_range(0.0..1.0) } else { rng.gen_range(1.0..5.0) };
-        let heading = rng.gen_range(0.0..TAU);
-        let yaw0 = rng.gen_range(-3.0..3.0);
-        let mut state = State::at_rest(Vec3::new(0.0, 0.0, -height), 0.0, model.gear_height_m);
-        state.q_nb = quat_from_rpy(rng.gen_range(-0.1..0.1), rng.gen_range(-0.1..0.1), yaw0);
-        state.v_b_mps = Vec3::new(speed * heading.cos(), speed * heading.sin(), rng.gen_range(-0.5..0.5));
-        state.w_b_radps = Vec3::new(rng.gen_range(-0.3..0.3), rng.gen_range(-0.3..0.3), rng.gen_range(-1.5..1.5));
-        state.rotor_speed_radps[..model.rotor_count].fill(hover);
-        state.t_s = t;
-        state.on_ground = false;
-        let freqs: [f64; 5] = std::array::from_fn(|_| rng.gen_range(0.5..4.0));
-        let amps = [0.03, 0.02, 0.02, 0.08, 0.10];
-        let phases: [f64; 5] = std::array::from_fn(|_| rng.gen_range(0.0..TAU));
-        // Ground effect lifts a low burst: start with less thrust there.
-        let base = if low { 0.96 } else { 1.0 };
-        recorder.restart_at(t);
-        let end = t + BURST_S;
-        while state.t_s < end - 1e-9 {
-            let tau = state.t_s - t;
-            let a: [f64; 5] = std::array::from_fn(|k| amps[k] * (TAU * freqs[k] * tau + phases[k]).sin());
-            let factors = perturbation(&model, &a);
-            let cmd: Vec<f64> = (0..model.rotor_count).map(|i| hover * base * factors[i]).collect();
-            let inputs = Inputs::from_speeds(&cmd, vbat_at(plan, state.t_s));
-            recorder.offer(&model, &state, &inputs);
-            match step(&model, &state, &inputs, plan.physics_dt_s) {
-                Ok(next) if !next.on_ground => state = next,
-                _ => break,
-            }
-        }
-        t = end + GAP_S;
-        burst += 1;
-    }
-    FlightLog { samples: recorder.samples }
 }
 
 /// One leg of the excitation pattern: from `start_s` (within the cycle) on, this setpoint.

@@ -402,14 +402,7 @@ fn unidentifiable(
     design: &Design,
     cols: &[Vec<usize>],
 ) -> Vec<(String, String)> {
-    let mut out = Vec::new();
-    let fit = design.channel_grams(false);
-    for (g, c) in groups.iter().zip(cols) {
-        let empty = c.iter().all(|&j| fit.iter().all(|gram| gram[(j, j)] <= 0.0));
-        if empty {
-            out.push((g.effect.to_string(), "its regressor is zero on this log".to_string()));
-        }
-    }
+    let mut out: Vec<(String, String)> = Vec::new();
     let lowest_rotor_m = data
         .states
         .iter()
@@ -434,6 +427,14 @@ fn unidentifiable(
     }
     if !data.has_commands {
         out.push(("motor_lag".into(), "the log has no rotor commands (`w1_cmd_radps` …)".into()));
+    }
+    // Any other candidate with an all-zero column.
+    let fit = design.channel_grams(false);
+    for (g, c) in groups.iter().zip(cols) {
+        let empty = c.iter().all(|&j| fit.iter().all(|gram| gram[(j, j)] <= 0.0));
+        if empty && !out.iter().any(|(name, _)| name == g.effect) {
+            out.push((g.effect.to_string(), "its regressor is zero on this log".to_string()));
+        }
     }
     out.push(("coriolis".into(), "kinematics: it never shows in an accelerometer-based force residual".into()));
     out

@@ -57,6 +57,15 @@ pub fn write(a: &Analysis, dir: &Path) -> anyhow::Result<()> {
     plots(a, dir)
 }
 
+/// A coefficient, readable at any scale.
+fn num(v: f64) -> String {
+    if v != 0.0 && (v.abs() < 1e-2 || v.abs() >= 1e4) {
+        format!("{v:.4e}")
+    } else {
+        format!("{v:.4}")
+    }
+}
+
 fn pct_shrink(before: f64, after: f64) -> f64 {
     100.0 * (1.0 - after / before.max(1e-300))
 }
@@ -112,7 +121,7 @@ pub fn markdown(a: &Analysis) -> String {
         let coefs: Vec<String> = e
             .coefficients
             .iter()
-            .map(|(n, v, (lo, hi))| format!("{n} = {v:.4e} (95 % CI {lo:.4e} … {hi:.4e})"))
+            .map(|(n, v, (lo, hi))| format!("{n} = {} (95 % CI {} … {})", num(*v), num(*lo), num(*hi)))
             .collect();
         let alike = if e.group.len() > 1 {
             format!(

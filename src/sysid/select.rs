@@ -132,7 +132,7 @@ pub fn stepwise(design: &Design, candidates: &[Candidate], floors: &Floors, phys
         let bic0 = bic(sse(&fit_w, &cols, &theta0), sets.n_fit * 6.0, cols.len());
 
         let mut scored: Vec<(Scored, Vec<usize>, DVector<f64>)> = Vec::new();
-        for (g, cand) in candidates.iter().enumerate() {
+        for g in 0..candidates.len() {
             if chosen.contains(&g) {
                 continue;
             }
@@ -143,7 +143,6 @@ pub fn stepwise(design: &Design, candidates: &[Candidate], floors: &Floors, phys
             let mse = Sets::mse(&sets.held, sets.n_held, &tcols, &theta);
             let gain = (0..6).map(|c| 1.0 - (mse[c] / mse0[c].max(1e-300)).sqrt()).fold(f64::MIN, f64::max);
             let ratio = score(&mse, &weights) / j0.max(1e-300);
-            let _ = cand;
             scored.push((
                 Scored { group: g, score_ratio: ratio, best_channel_gain: gain, verdict: String::new() },
                 tcols,
@@ -175,7 +174,9 @@ pub fn stepwise(design: &Design, candidates: &[Candidate], floors: &Floors, phys
                 (contribution(&sets.held[c], &own_cols, &own_vec) / sets.n_held).sqrt() >= floors.resolution[c]
             });
             let bic1 = bic(sse(&fit_w, tcols, theta), sets.n_fit * 6.0, tcols.len());
-            entry.verdict = if entry.best_channel_gain < MIN_GAIN || entry.score_ratio >= 1.0 {
+            entry.verdict = if entry.score_ratio >= 1.0 {
+                "the weighted held-out score does not fall".into()
+            } else if entry.best_channel_gain < MIN_GAIN {
                 format!(
                     "held-out RMSE falls by {:.1} % at best (< {:.0} %)",
                     100.0 * entry.best_channel_gain.max(0.0),

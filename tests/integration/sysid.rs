@@ -155,6 +155,15 @@ fn two_missing_effects_are_both_named() {
     assert!(a.gap_after.torque_rmse_nm <= 0.5 * a.gap_before.torque_rmse_nm);
 }
 
+#[test]
+fn unevenly_spaced_samples_are_fine() {
+    // Drop about a quarter of the samples in an irregular pattern: gaps of 5, 10 and 15 ms.
+    let samples = paper_flight().samples.iter().enumerate().filter(|(k, _)| k % 7 != 3 && k % 11 != 5 && k % 13 != 8);
+    let log = FlightLog { samples: samples.map(|(_, s)| s.clone()).collect() };
+    let a = analysis(&disabled(&["blade_flapping"]), &log);
+    assert_found(&a, "blade_flapping", &[("A_1c", 0.6)], Channel::Force);
+}
+
 fn write_log(path: &Path, log: &FlightLog) {
     let mut writer = octosim::flightlog::LogWriter::create(path, 8).unwrap();
     for s in &log.samples {
@@ -270,7 +279,30 @@ fn cli_writes_the_report_and_a_patched_airframe_that_loads_and_flies() {
         replayed.to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let scenario_dir = dir.join("exp1");
+    let out = run(&[
+        "scenario",
+        "exp1",
+        "--airframe",
+        patched_file.to_str().unwrap(),
+        "--out",
+        scenario_dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(scenario_dir.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["rmse_z_m"].as_f64().unwrap() < 0.2, "the patched airframe holds its altitude: {summary}");
     let flown = excitation_flight(&patched, &Plan { duration_s: 40.0, ..plan() });
     let last = flown.samples.last().unwrap();
     assert!(last.t_s > 39.0 && -last.p_n_m.z > 1.0, "the patched airframe flies the pattern: {last:?}");
+}
+
+/// Writes a 10-minute 200 Hz excitation log with coaxial interference and wind to
+/// `$OCTOSIM_LONG_LOG` (the speed measurement of docs/sysid.md); skipped when unset.
+#[test]
+fn long_log_for_the_speed_measurement() {
+    let Some(path) = std::env::var_os("OCTOSIM_LONG_LOG") else { return };
+    let mut truth = beyond_truth("coaxial_interference");
+    truth.effects.wind = true;
+    write_log(Path::new(&path), &excitation_flight(&truth, &Plan { duration_s: 600.0, ..plan() }));
 }
