@@ -9,6 +9,8 @@
 //! - [`autopilot`]: PURE cascade of six PIDs (paper Figure 4) and rotor allocation for any layout.
 //! - [`flightlog`]: the SPEC §6 flight-log CSV, written and read with line/column errors.
 //! - [`replay`]: open-loop physics from logged rotor-speed commands (`octosim replay`).
+//! - [`sysid`]: the discrepancy workflow (`octosim discrepancy`): residuals, named candidate
+//!   effects, held-out stepwise selection, bootstrap intervals, the patched airframe, the report.
 //! - [`bench`]: throughput figures of the physics step (`octosim bench`).
 //! - [`cli`]: command-line arguments, turned into validated configs.
 //! - [`link`]: MAVLink: the pure codec (snapshot -> messages, message -> request), framing and

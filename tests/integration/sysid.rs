@@ -306,3 +306,63 @@ fn long_log_for_the_speed_measurement() {
     truth.effects.wind = true;
     write_log(Path::new(&path), &excitation_flight(&truth, &Plan { duration_s: 600.0, ..plan() }));
 }
+
+/// Prints the table of docs/sysid.md (every case of the tests above, one row each); run with
+/// `cargo test --release sysid::effect_table -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn effect_table() {
+    let row = |case: &str, nominal: &Airframe, log: &FlightLog| {
+        let a = analysis(nominal, log);
+        let found: Vec<String> = a
+            .added
+            .iter()
+            .map(|e| {
+                let c: Vec<String> = e
+                    .coefficients
+                    .iter()
+                    .map(|(n, v, (lo, hi))| format!("{n} = {v:.4e} [{lo:.4e}, {hi:.4e}]"))
+                    .collect();
+                format!("{} ({}): {}", e.effect, e.group.join(", "), c.join("; "))
+            })
+            .collect();
+        let motor = a
+            .motor
+            .as_ref()
+            .map_or(String::new(), |m| format!("{:.3} → {:.3}", m.rmse_before_radps, m.rmse_after_radps));
+        println!(
+            "| {case} | {} | {:.3} → {:.3} | {:.4} → {:.4} | {motor} |",
+            if found.is_empty() { "nothing".into() } else { found.join("<br>") },
+            a.gap_before.force_rmse_n,
+            a.gap_after.force_rmse_n,
+            a.gap_before.torque_rmse_nm,
+            a.gap_after.torque_rmse_nm
+        );
+    };
+    println!("| case | added | force gap [N] | torque gap [N·m] | motor gap [rad/s] |\n|---|---|---|---|---|");
+    let log = paper_flight();
+    row("null (noise)", &Airframe::falcon_v5(), log);
+    for off in ["gyroscopic", "angular_friction", "linear_friction", "blade_flapping", "rotor_drag", "motor_lag"] {
+        row(&format!("--disable {off}"), &disabled(&[off]), log);
+    }
+    row("--disable translational_drag,profile_drag", &disabled(&["translational_drag", "profile_drag"]), log);
+    row("--disable gyroscopic,linear_friction", &disabled(&["gyroscopic", "linear_friction"]), log);
+    let mut n = Airframe::falcon_v5();
+    n.body.mass_kg = 3.3;
+    row("mass 3.3 kg (truth 3.0)", &n, log);
+    let mut n = Airframe::falcon_v5();
+    n.rotors.thrust_coefficient = 1.3e-5;
+    row("b 1.3e-5 (truth 1.2e-5)", &n, log);
+    let mut n = Airframe::falcon_v5();
+    n.rotors.torque_coefficient = 1.6e-7;
+    row("d 1.6e-7 (truth 2.0e-7)", &n, log);
+    let mut n = Airframe::falcon_v5();
+    let i = &mut n.body.inertia_kgm2;
+    (i.xx, i.yy, i.zz) = (0.072, 0.072, 0.132);
+    row("inertia ×1.2", &n, log);
+    for effect in ["ground_effect", "coaxial_interference", "wind", "battery_sag"] {
+        let pattern = if effect == "ground_effect" { Pattern::NearGround } else { Pattern::Standard };
+        let log = excitation_flight(&beyond_truth(effect), &Plan { pattern, ..plan() });
+        row(&format!("truth {effect} on"), &Airframe::falcon_v5(), &log);
+    }
+}
