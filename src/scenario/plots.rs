@@ -48,6 +48,7 @@ pub(crate) fn chart(
     y_label: &str,
     series: &[Series],
     equal_aspect: bool,
+    legend: SeriesLabelPosition,
 ) -> anyhow::Result<()> {
     let mut x_range = padded_range(series.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
     let mut y_range = padded_range(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
@@ -80,7 +81,7 @@ pub(crate) fn chart(
         .configure_series_labels()
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
+        .position(legend)
         .draw()
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())
@@ -118,7 +119,19 @@ pub fn write_all(dir: &Path, flight: &Flight) -> anyhow::Result<Vec<String>> {
             lines.push(series(label, PALETTE[axis], false, t(&|k| samples[k].0.rpy_rad[axis].to_degrees())));
         }
         lines.push(series("yaw setpoint", PALETTE[2], true, t(&|k| samples[k].1.yaw_rad.to_degrees())));
-        chart(root, &format!("{name}: Euler angles"), "t [s]", "angle [deg]", &lines, false)
+        // Yaw unwrapped, so a turn through ±180° is drawn as the turn it is.
+        for line in lines.iter_mut().skip(2) {
+            unwrap_degrees(&mut line.points);
+        }
+        chart(
+            root,
+            &format!("{name}: Euler angles"),
+            "t [s]",
+            "angle [deg]",
+            &lines,
+            false,
+            SeriesLabelPosition::UpperLeft,
+        )
     })?;
 
     let positions = dir.join("positions.svg");
@@ -138,8 +151,17 @@ pub fn write_all(dir: &Path, flight: &Flight) -> anyhow::Result<Vec<String>> {
             // The position expressed in the body frame: R_e^b·p_n (the paper's "X, Y, Z ∈ BF").
             body.push(series(b_label, PALETTE[axis], false, t(&|k| body_position(samples[k].0)[axis])));
         }
-        chart(&panels[0], &format!("{name}: position, earth frame (NED)"), "t [s]", "[m]", &earth, false)?;
-        chart(&panels[1], &format!("{name}: position in the body frame (R_e^b·p)"), "t [s]", "[m]", &body, false)
+        let left = || SeriesLabelPosition::UpperLeft;
+        chart(&panels[0], &format!("{name}: position, earth frame (NED)"), "t [s]", "[m]", &earth, false, left())?;
+        chart(
+            &panels[1],
+            &format!("{name}: position in the body frame (R_e^b·p)"),
+            "t [s]",
+            "[m]",
+            &body,
+            false,
+            left(),
+        )
     })?;
 
     let rotors = dir.join("rotors.svg");
@@ -155,7 +177,15 @@ pub fn write_all(dir: &Path, flight: &Flight) -> anyhow::Result<Vec<String>> {
                 )
             })
             .collect();
-        chart(root, &format!("{name}: rotor speeds"), "t [s]", "ω [rad/s]", &lines, false)
+        chart(
+            root,
+            &format!("{name}: rotor speeds"),
+            "t [s]",
+            "ω [rad/s]",
+            &lines,
+            false,
+            SeriesLabelPosition::LowerRight,
+        )
     })?;
 
     let path = dir.join("path.svg");
@@ -174,9 +204,32 @@ pub fn write_all(dir: &Path, flight: &Flight) -> anyhow::Result<Vec<String>> {
             series("reference", PALETTE[3], true, top(&|k| samples[k].1.p_n_m)),
             series("flown", PALETTE[0], false, top(&|k| samples[k].0.p_n_m)),
         ];
-        chart(root, &format!("{name}: path seen from above"), "y (east) [m]", "x (north) [m]", &lines, true)
+        chart(
+            root,
+            &format!("{name}: path seen from above"),
+            "y (east) [m]",
+            "x (north) [m]",
+            &lines,
+            true,
+            SeriesLabelPosition::UpperRight,
+        )
     })?;
     Ok(["euler.svg", "positions.svg", "rotors.svg", "path.svg"].iter().map(|s| s.to_string()).collect())
+}
+
+/// Removes the ±360° jumps of an angle series in degrees.
+fn unwrap_degrees(points: &mut [(f64, f64)]) {
+    let mut offset = 0.0;
+    for k in 1..points.len() {
+        let raw = points[k].1 + offset;
+        let step = raw - points[k - 1].1;
+        if step > 180.0 {
+            offset -= 360.0;
+        } else if step < -180.0 {
+            offset += 360.0;
+        }
+        points[k].1 += offset;
+    }
 }
 
 /// R_e^b·p_n from a sample's Euler angles.

@@ -349,6 +349,7 @@ fn convergence_path(out: &std::path::Path) -> std::path::PathBuf {
 
 fn write_convergence(path: &std::path::Path, outcome: &TuneOutcome) -> anyhow::Result<()> {
     use crate::scenario::plots::{chart, write_figure, Series, PALETTE};
+    use plotters::prelude::SeriesLabelPosition;
     let series: Vec<Series> = outcome
         .stages
         .iter()
@@ -361,14 +362,8 @@ fn write_convergence(path: &std::path::Path, outcome: &TuneOutcome) -> anyhow::R
         })
         .collect();
     write_figure(path, (800, 450), |root| {
-        chart(
-            root,
-            "PSO convergence: best cost / cost of the initial gains",
-            "iteration",
-            "relative cost",
-            &series,
-            false,
-        )
+        let title = "PSO convergence: best cost / cost of the initial gains (iteration 0: the initial swarm)";
+        chart(root, title, "iteration", "relative cost", &series, false, SeriesLabelPosition::MiddleRight)
     })
 }
 
