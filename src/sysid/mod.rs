@@ -77,10 +77,9 @@ impl Gap {
     fn of(residuals: &[Channels], split: &Split) -> Gap {
         let mut sum = [0.0; 6];
         let mut n = 0usize;
-        for (k, r) in residuals.iter().enumerate().filter(|(k, _)| split.held_out_row(*k)) {
-            let _ = k;
-            for c in 0..6 {
-                sum[c] += r[c] * r[c];
+        for (_, r) in residuals.iter().enumerate().filter(|(k, _)| split.held_out_row(*k)) {
+            for (s, v) in sum.iter_mut().zip(r) {
+                *s += v * v;
             }
             n += 1;
         }
@@ -195,50 +194,12 @@ pub fn analyse(nominal: &Airframe, log: &FlightLog, log_file: &str, bar: &Progre
     bar.inc(4);
 
     let not_identifiable = unidentifiable(&model0, &data, &groups, &design, &cols);
-    let cols = &cols;
 
-    // Close the loop: patch, re-linearise at the patched model, refit; intervals at the last round.
-    // A group whose final interval holds its nominal value after all, or whose final change is
-    // below the resolution floor (its early column was a poor linearisation standing in for
-    // another group's), is dropped and the rest refitted.
     bar.set_message("refining");
-    let mut chosen = selection.chosen.clone();
-    let (values, intervals) = loop {
-        let theta = select::coefficients(&design, &candidates, &chosen, &selection.weights);
-        let start: Vec<Vec<f64>> = chosen
-            .iter()
-            .zip(&theta)
-            .map(|(&g, th)| groups[g].params.iter().zip(th).map(|(p, d)| p.value(&model0) + d).collect())
-            .collect();
-        let (values, intervals) = refine(&model0, &data, &split, &groups, &chosen, start, &floors);
-        bar.inc(1);
-        let held = design.channel_grams(true);
-        let n_held = design.rows(true).max(1) as f64;
-        let keep: Vec<bool> = chosen
-            .iter()
-            .zip(&intervals)
-            .zip(&values)
-            .map(|((&g, ints), vals)| {
-                let params = &groups[g].params;
-                let significant = params.iter().zip(ints).any(|(p, (lo, hi))| {
-                    let p0 = p.value(&model0);
-                    !(*lo <= p0 && p0 <= *hi)
-                });
-                let change = nalgebra::DVector::from_iterator(
-                    params.len(),
-                    params.iter().zip(vals).map(|(p, v)| v - p.value(&model0)),
-                );
-                let visible = (0..6).any(|c| {
-                    (regress::contribution(&held[c], &cols[g], &change) / n_held).sqrt() >= floors.resolution[c]
-                });
-                significant && visible
-            })
-            .collect();
-        if keep.iter().all(|k| *k) {
-            break (values, intervals);
-        }
-        chosen = chosen.iter().zip(&keep).filter(|(_, k)| **k).map(|(g, _)| *g).collect();
-    };
+    let context =
+        LoopInputs { model0: &model0, data: &data, split: &split, groups: &groups, design: &design, floors: &floors };
+    let (chosen, values, intervals) = close_the_loop(&context, &candidates, &selection);
+    bar.inc(1);
     let chosen = &chosen;
     let dropped_after_refit: Vec<usize> = selection.chosen.iter().copied().filter(|g| !chosen.contains(g)).collect();
     bar.set_message("patched airframe");
@@ -303,6 +264,66 @@ pub fn analyse(nominal: &Airframe, log: &FlightLog, log_file: &str, bar: &Progre
         motor,
         output_error,
     })
+}
+
+/// What the closing of the loop works with.
+struct LoopInputs<'a> {
+    model0: &'a Model,
+    data: &'a Data,
+    split: &'a Split,
+    groups: &'a [Group],
+    /// The design of every candidate at the nominal model.
+    design: &'a Design,
+    floors: &'a Floors,
+}
+
+/// The chosen groups with their final values and intervals: re-linearised at the patched model and
+/// refitted (`refine`). A group whose final interval holds its nominal value after all, or whose
+/// final change is below the resolution floor (its early column was a poor linearisation standing
+/// in for another group's), is dropped and the rest refitted.
+#[allow(clippy::type_complexity)] // (groups, values, intervals) per group, per coefficient
+fn close_the_loop(
+    cx: &LoopInputs,
+    candidates: &[Candidate],
+    selection: &Selection,
+) -> (Vec<usize>, Vec<Vec<f64>>, Vec<Vec<(f64, f64)>>) {
+    let held = cx.design.channel_grams(true);
+    let n_held = cx.design.rows(true).max(1) as f64;
+    let mut chosen = selection.chosen.clone();
+    loop {
+        let theta = select::coefficients(cx.design, candidates, &chosen, &selection.weights);
+        let start: Vec<Vec<f64>> = chosen
+            .iter()
+            .zip(&theta)
+            .map(|(&g, th)| cx.groups[g].params.iter().zip(th).map(|(p, d)| p.value(cx.model0) + d).collect())
+            .collect();
+        let (values, intervals) = refine(cx.model0, cx.data, cx.split, cx.groups, &chosen, start, cx.floors);
+        let keep: Vec<bool> = chosen
+            .iter()
+            .zip(&intervals)
+            .zip(&values)
+            .map(|((&g, ints), vals)| {
+                let params = &cx.groups[g].params;
+                let significant = params.iter().zip(ints).any(|(p, (lo, hi))| {
+                    let p0 = p.value(cx.model0);
+                    !(*lo <= p0 && p0 <= *hi)
+                });
+                let change = nalgebra::DVector::from_iterator(
+                    params.len(),
+                    params.iter().zip(vals).map(|(p, v)| v - p.value(cx.model0)),
+                );
+                let visible = (0..6).any(|c| {
+                    (regress::contribution(&held[c], &candidates[g].cols, &change) / n_held).sqrt()
+                        >= cx.floors.resolution[c]
+                });
+                significant && visible
+            })
+            .collect();
+        if keep.iter().all(|k| *k) {
+            return (chosen, values, intervals);
+        }
+        chosen = chosen.iter().zip(&keep).filter(|(_, k)| **k).map(|(g, _)| *g).collect();
+    }
 }
 
 /// Coefficient values and 95 % intervals of the chosen groups after re-linearising at the patched

@@ -35,9 +35,10 @@ pub struct HorizonError {
 #[derive(Debug, Clone, PartialEq)]
 pub struct OutputError {
     pub horizons: Vec<HorizonError>,
-    /// Time until the whole-segment replay leaves the log by `DIVERGED_M`, s (the segment length
-    /// if it never does).
+    /// Time until the whole-segment replay leaves the log by `DIVERGED_M`, s (the replayed length,
+    /// at most `MAX_WHOLE_S`, if it never does).
     pub time_to_diverge_s: f64,
+    /// Length of the longest segment, s.
     pub segment_s: f64,
 }
 
@@ -130,10 +131,10 @@ fn evaluate(model: &Model, data: &Data) -> Option<OutputError> {
     // Whole longest segment, in pieces so a diverged replay stops early.
     let seg = segs.iter().max_by_key(|s| s.len())?.clone();
     let t0 = data.samples[seg.start].t_s;
-    let segment_s = (data.samples[seg.end - 1].t_s - t0).min(MAX_WHOLE_S);
+    let segment_s = data.samples[seg.end - 1].t_s - t0;
     let mut state = state_from_sample(&model, &data.samples[seg.start]);
     let mut k = seg.start;
-    let mut time_to_diverge_s = segment_s;
+    let mut time_to_diverge_s = segment_s.min(MAX_WHOLE_S);
     'outer: while k + 1 < seg.end && data.samples[k].t_s - t0 < MAX_WHOLE_S {
         let mut e = k;
         while e + 1 < seg.end && data.samples[e].t_s < data.samples[k].t_s + 2.0 {

@@ -109,6 +109,20 @@ pub fn markdown(a: &Analysis) -> String {
         super::regress::BLOCKS
     );
 
+    let names: Vec<&str> = a.added.iter().map(|e| e.effect.as_str()).collect();
+    let _ = writeln!(
+        s,
+        "**Summary.** {}; held-out force gap {:.3} → {:.3} N ({:.0} % smaller), torque gap {:.4} → {:.4} N·m \
+         ({:.0} % smaller). Improved airframe: `{}`.\n",
+        if names.is_empty() { "No effect added".to_string() } else { format!("Added: {}", names.join(", ")) },
+        a.gap_before.force_rmse_n,
+        a.gap_after.force_rmse_n,
+        pct_shrink(a.gap_before.force_rmse_n, a.gap_after.force_rmse_n),
+        a.gap_before.torque_rmse_nm,
+        a.gap_after.torque_rmse_nm,
+        pct_shrink(a.gap_before.torque_rmse_nm, a.gap_after.torque_rmse_nm),
+        AIRFRAME_OUT
+    );
     let _ = writeln!(s, "## What was wrong\n");
     if a.added.is_empty() {
         let _ = writeln!(
@@ -185,9 +199,10 @@ pub fn markdown(a: &Analysis) -> String {
         }
         let _ = writeln!(
             s,
-            "\nWhole longest segment ({:.1} s), open loop: the position leaves the log by {} m after {:.2} s \
-             before, {:.2} s after (an open-loop multirotor diverges; the time is the figure of merit).",
+            "\nLongest segment ({:.1} s, at most {} s replayed), open loop: the position leaves the log by {} m \
+             after {:.2} s before, {:.2} s after (an open-loop multirotor diverges; the time is the figure of merit).",
             o.before.segment_s,
+            super::output_error::MAX_WHOLE_S,
             super::output_error::DIVERGED_M,
             o.before.time_to_diverge_s,
             o.after.time_to_diverge_s
