@@ -298,10 +298,11 @@ fn cli_writes_the_report_and_a_patched_airframe_that_loads_and_flies() {
 }
 
 /// Writes a 10-minute 200 Hz excitation log with coaxial interference and wind to
-/// `$OCTOSIM_LONG_LOG` (the speed measurement of docs/sysid.md); skipped when unset.
+/// `$OCTOSIM_LONG_LOG` (the speed measurement of docs/sysid.md); run with `--ignored`.
 #[test]
+#[ignore]
 fn long_log_for_the_speed_measurement() {
-    let Some(path) = std::env::var_os("OCTOSIM_LONG_LOG") else { return };
+    let path = std::env::var_os("OCTOSIM_LONG_LOG").expect("OCTOSIM_LONG_LOG names the file to write");
     let mut truth = beyond_truth("coaxial_interference");
     truth.effects.wind = true;
     write_log(Path::new(&path), &excitation_flight(&truth, &Plan { duration_s: 600.0, ..plan() }));
