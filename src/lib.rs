@@ -10,6 +10,9 @@
 //! - [`flightlog`]: the SPEC §6 flight-log CSV, written and read with line/column errors.
 //! - [`replay`]: open-loop physics from logged rotor-speed commands (`octosim replay`).
 //! - [`bench`]: throughput figures of the physics step (`octosim bench`).
+//! - [`scenario`]: the paper's experiments 1-2 flown headless by the autopilot: log, SVG figures,
+//!   numbers (`octosim scenario`); `scenario::fly` for other modules.
+//! - [`tune`]: PSO (paper eq. 50) tuning of the 18 gains in three stages (`octosim tune`).
 //! - [`cli`]: command-line arguments, turned into validated configs.
 //! - [`link`]: MAVLink: the pure codec (snapshot -> messages, message -> request), framing and
 //!   signing, UDP sockets with their peer tables.

@@ -36,8 +36,8 @@ impl Default for Gains {
     /// ζ ≈ 1, five times slower than attitude, so the loops stay separated.
     fn default() -> Self {
         Gains {
-            x: PidGains::new(4.0, 1.0, 4.0),
-            y: PidGains::new(4.0, 1.0, 4.0),
+            x: PidGains::new(4.0, 2.0, 4.0),
+            y: PidGains::new(4.0, 2.0, 4.0),
             z: PidGains::new(6.0, 2.0, 5.0),
             roll: PidGains::new(120.0, 30.0, 18.0),
             pitch: PidGains::new(120.0, 30.0, 18.0),
@@ -301,5 +301,37 @@ mod airframe_table_tests {
         let err = Airframe::from_toml_str(&bad, "a.toml").unwrap_err();
         assert_eq!(err.field, "autopilot.gains.roll.ki", "{err}");
         assert_eq!(err.line, bad.lines().position(|l| l.starts_with("roll =")).unwrap() + 1, "{err}");
+    }
+}
+
+#[cfg(test)]
+mod readme_tests {
+    use super::*;
+
+    /// The `[autopilot]` section of airframes/README.md states the defaults the code has.
+    #[test]
+    fn airframes_readme_states_the_defaults() {
+        let readme = include_str!("../../airframes/README.md");
+        let section = &readme[readme.find("## `[autopilot]`").expect("the [autopilot] section")..];
+        let row = |key: &str| -> Vec<String> {
+            let line = section
+                .lines()
+                .find(|l| l.starts_with(&format!("| {key} |")))
+                .unwrap_or_else(|| panic!("no row for {key}"));
+            line.trim_matches('|').split('|').map(|c| c.trim().to_string()).collect()
+        };
+        let limits = toml::Value::try_from(Limits::default()).unwrap();
+        for (key, value) in limits.as_table().unwrap() {
+            let cells = row(&format!("`{key}`"));
+            let documented: f64 = cells.last().unwrap().parse().unwrap();
+            assert_eq!(documented, value.as_float().unwrap(), "limits.{key}");
+        }
+        let g = Gains::default();
+        for (keys, gains) in [("`x`, `y`", g.x), ("`z`", g.z), ("`roll`, `pitch`", g.roll), ("`yaw`", g.yaw)] {
+            let cells = row(keys);
+            let documented: Vec<f64> = cells.last().unwrap().split(',').map(|v| v.trim().parse().unwrap()).collect();
+            assert_eq!(documented, gains.to_array().to_vec(), "gains {keys}");
+        }
+        assert_eq!((g.x, g.roll), (g.y, g.pitch), "the README states them as one row each");
     }
 }

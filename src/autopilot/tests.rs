@@ -14,6 +14,7 @@ struct Run {
     cascade: Cascade,
     state: State,
     sensors: Option<Sensors>,
+    vbat_v: f64,
     /// (t, state, command) per step.
     trace: Vec<(f64, State, [f64; MAX_ROTORS])>,
 }
@@ -21,7 +22,7 @@ struct Run {
 impl Run {
     fn new(model: Model, state: State) -> Self {
         let cascade = Cascade::new(&model, &AutopilotConfig::default());
-        Run { model, cascade, state, sensors: None, trace: Vec::new() }
+        Run { model, cascade, state, sensors: None, vbat_v: 16.0, trace: Vec::new() }
     }
 
     fn falcon_at(p_n_m: Vec3) -> Self {
@@ -48,7 +49,7 @@ impl Run {
         for _ in 0..steps {
             let est = self.estimate();
             let cmd = self.cascade.update(sp, &est, DT_S);
-            self.state = step(&self.model, &self.state, &Inputs { rotor_cmd_radps: cmd, vbat_v: 16.0 }, DT_S)
+            self.state = step(&self.model, &self.state, &Inputs { rotor_cmd_radps: cmd, vbat_v: self.vbat_v }, DT_S)
                 .expect("the flight stays finite");
             self.trace.push((self.state.t_s, self.state, cmd));
         }
@@ -273,4 +274,32 @@ fn moving_heading_setpoint_is_followed_without_lag() {
         }
     }
     assert!(worst < 0.01, "heading lag {worst} rad");
+}
+
+/// Every effect of SPEC §4 on, the beyond-paper ones included: ground effect at take-off, κ = 0.8
+/// on the lower rotors, a 2.8 m/s wind, a sagging battery (15 V against V_ref = 16 V: 5 % less thrust).
+#[test]
+fn all_effects_on_take_off_hover_and_step() {
+    let mut airframe = Airframe::falcon_v5();
+    for name in crate::physics::EFFECT_NAMES {
+        *airframe.effects.flag_mut(name).unwrap() = true;
+    }
+    airframe.environment.wind_n_mps = [2.0, -2.0, 0.0];
+    let model = airframe.model();
+    let state = State::at_rest(Vec3::zeros(), 0.0, model.gear_height_m);
+    let mut run = Run::new(model, state);
+    run.vbat_v = 15.0;
+    let hover = Vec3::new(0.0, 0.0, -3.0);
+    run.fly(&Setpoint::hold(hover, 0.0), 10.0);
+    let err = (run.state.p_n_m - hover).norm();
+    assert!(err < 0.01, "hover error {err} m in wind with every effect on");
+
+    run.trace.clear();
+    let target = hover + Vec3::new(2.0, 0.0, 0.0);
+    run.fly(&Setpoint::hold(target, 0.0), 8.0);
+    let samples: Vec<(f64, f64)> = run.trace.iter().map(|(t, s, _)| (*t, s.p_n_m.x)).collect();
+    let m = step_metrics(&samples, 0.0, 2.0);
+    assert!(m.rise_s < 3.0, "rise {} s", m.rise_s);
+    assert!(m.overshoot < 0.05, "overshoot {}", m.overshoot);
+    assert!(m.steady_error < 0.02, "steady-state error {} m", m.steady_error);
 }
