@@ -158,9 +158,9 @@ impl Cascade {
         }
         let reference = self.advance_reference(sp, est, dt_s);
         let (attitude, tilt_limited) = self.position_control(&reference, est, dt_s);
+        // `attitude_control` records the (just advanced) reference in the diagnostics.
         let command = self.attitude_control(&attitude, est, dt_s);
         if let Some(d) = self.diagnostics.as_mut() {
-            d.reference = reference;
             d.tilt_limited = tilt_limited;
         }
         command
@@ -350,7 +350,8 @@ impl Cascade {
             };
         }
         self.last_command = allocation.rotor_speed_radps;
-        let reference = self.diagnostics.map(|d| d.reference).unwrap_or(Reference {
+        // The inner loop alone (`update_attitude`) has no position reference: the vehicle itself.
+        let reference = self.reference.unwrap_or(Reference {
             p_n_m: est.p_n_m,
             v_n_mps: est.v_n_mps,
             a_n_mps2: Vec3::zeros(),

@@ -303,3 +303,28 @@ fn all_effects_on_take_off_hover_and_step() {
     assert!(m.overshoot < 0.05, "overshoot {}", m.overshoot);
     assert!(m.steady_error < 0.02, "steady-state error {} m", m.steady_error);
 }
+
+#[test]
+fn empty_setpoint_brakes_and_holds_and_diagnostics_show_the_reference() {
+    let mut run = Run::falcon_at(Vec3::new(0.0, 0.0, -20.0));
+    let cruise =
+        Setpoint { position_n_m: None, velocity_n_mps: Some(Vec3::new(3.0, 0.0, 0.0)), yaw: YawSetpoint::Angle(0.0) };
+    run.fly(&cruise, 4.0);
+    let d = run.cascade.diagnostics().unwrap();
+    assert!((d.reference.v_n_mps - Vec3::new(3.0, 0.0, 0.0)).norm() < 1e-9, "{:?}", d.reference);
+    let nan = Setpoint {
+        position_n_m: Some(Vec3::new(f64::NAN, 0.0, 0.0)),
+        velocity_n_mps: None,
+        yaw: YawSetpoint::Angle(0.0),
+    };
+    run.trace.clear();
+    run.fly(&nan, 8.0);
+    let d = run.cascade.diagnostics().unwrap();
+    assert!(d.reference.v_n_mps.norm() < 1e-9, "the reference rests: {:?}", d.reference);
+    // Braking at 3 m/s² from 3 m/s: the reference stops 1.5 m on. The vehicle overshoots that point
+    // by about 11 cm while the x integrator, which held the cruise drag, unwinds.
+    let overshoot = run.trace.iter().map(|(_, s, _)| s.p_n_m.x - d.reference.p_n_m.x).fold(f64::NEG_INFINITY, f64::max);
+    assert!(overshoot < 0.15, "overshoot past the stop {overshoot} m");
+    assert!(run.state.v_n_mps().norm() < 0.01, "stopped: {:?}", run.state.v_n_mps());
+    assert!((d.reference.p_n_m - run.state.p_n_m).norm() < 0.01);
+}
