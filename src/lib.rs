@@ -12,6 +12,9 @@
 //! - [`sysid`]: the discrepancy workflow (`octosim discrepancy`): residuals, named candidate
 //!   effects, held-out stepwise selection, bootstrap intervals, the patched airframe, the report.
 //! - [`bench`]: throughput figures of the physics step (`octosim bench`).
+//! - [`scenario`]: the paper's experiments 1-2 flown headless by the autopilot: log, SVG figures,
+//!   numbers (`octosim scenario`); `scenario::fly` for other modules.
+//! - [`tune`]: PSO (paper eq. 50) tuning of the 18 gains in three stages (`octosim tune`).
 //! - [`cli`]: command-line arguments, turned into validated configs.
 //! - [`link`]: MAVLink: the pure codec (snapshot -> messages, message -> request), framing and
 //!   signing, UDP sockets with their peer tables.
