@@ -13,12 +13,14 @@ import time
 
 from common import args, check, fail
 
-a = args({"--mavproxy": dict(default=None)})
+a = args({"--mavproxy": dict(default=None),
+          "--signing-passphrase": dict(default=None, help="MAVProxy's `signing key`: key = SHA-256(passphrase)")})
 mavproxy = a.mavproxy or os.path.join(os.path.dirname(sys.executable), "mavproxy.py")
 workdir = tempfile.mkdtemp(prefix="octosim-mavproxy-")
 proc = subprocess.Popen(
     [sys.executable, mavproxy, "--master=udpin:127.0.0.1:%d" % a.port, "--state-basedir", workdir,
-     "--default-modules=cmdlong,param,mode,arm,misc,log"],
+     "--default-modules=cmdlong,param,mode,arm,misc,log,signing"]
+    + (["--cmd=signing key %s" % a.signing_passphrase] if a.signing_passphrase else []),
     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=workdir, bufsize=1)
 lines = queue.Queue()
 transcript = []

@@ -272,3 +272,50 @@ fn the_readme_examples_fly_their_square() {
         );
     }
 }
+
+#[test]
+fn mavproxy_signs_with_its_passphrase_key() {
+    // MAVProxy's `signing key PASSPHRASE` uses SHA-256(passphrase) as the key.
+    let passphrase = "octosim-test";
+    let key = sha256_hex(passphrase.as_bytes());
+    let speedup = 2.0;
+    let v = Vehicle::start(110, speedup, &["--signing-key", &key]);
+    let extra = ["--signing-passphrase".to_string(), passphrase.to_string()];
+    assert_client_passes("mavproxy_session.py", &v, speedup, &extra, Duration::from_secs(90));
+    let (status, stderr) = v.stop();
+    assert!(status.success(), "{status}");
+    let line = stderr.lines().find(|l| l.contains("stopped at")).expect("exit summary");
+    assert!(line.contains("bad signature 0"), "{line}");
+}
+
+/// SHA-256 of `data` as 64 hex digits (Python's hashlib, to keep the test's dependencies small).
+fn sha256_hex(data: &[u8]) -> String {
+    let out = Command::new(python())
+        .args(["-c", "import hashlib,sys; print(hashlib.sha256(sys.argv[1].encode()).hexdigest())"])
+        .arg(std::str::from_utf8(data).unwrap())
+        .output()
+        .expect("python runs");
+    String::from_utf8(out.stdout).unwrap().trim().to_string()
+}
+
+#[test]
+fn vehicle_logic_and_codec_are_pure() {
+    // The commander, its parameters, modes and mission protocol, the codec and the framing take
+    // time and bytes as arguments; only the runner and link::udp touch clocks and sockets.
+    let forbidden = ["tokio", "std::net", "std::fs", "Instant", "SystemTime", "thread_rng", "std::env"];
+    for file in [
+        "src/vehicle/commander.rs",
+        "src/vehicle/mission.rs",
+        "src/vehicle/modes.rs",
+        "src/vehicle/params.rs",
+        "src/vehicle/reply.rs",
+        "src/vehicle/control.rs",
+        "src/link/codec.rs",
+        "src/link/wire.rs",
+    ] {
+        let text = std::fs::read_to_string(repo_path(file)).unwrap();
+        for word in forbidden {
+            assert!(!text.contains(word), "{file} mentions `{word}`");
+        }
+    }
+}
