@@ -129,20 +129,24 @@ impl Approach {
     /// Advances the carrot by one step and returns (position, velocity feed-forward).
     fn step(&mut self, dt_s: f64, up_mps: f64, down_mps: f64) -> (Vec3, Vec3) {
         let d = self.goal_n_m - self.carrot_n_m;
-        let d_xy = Vec3::new(d.x, d.y, 0.0);
-        let n_xy = d_xy.norm();
+        let n_xy = d.x.hypot(d.y);
         let mut v = Vec3::zeros();
-        if n_xy > 1e-9 {
-            let step = (self.speed_xy_mps * dt_s).min(n_xy);
-            self.carrot_n_m += d_xy * (step / n_xy);
-            if n_xy > step {
-                v += d_xy * (self.speed_xy_mps / n_xy);
-            }
+        let step_xy = self.speed_xy_mps * dt_s;
+        if n_xy <= step_xy {
+            // Arrive exactly (the mission logic compares carrot and goal).
+            self.carrot_n_m.x = self.goal_n_m.x;
+            self.carrot_n_m.y = self.goal_n_m.y;
+        } else {
+            self.carrot_n_m.x += d.x * step_xy / n_xy;
+            self.carrot_n_m.y += d.y * step_xy / n_xy;
+            v.x = d.x * self.speed_xy_mps / n_xy;
+            v.y = d.y * self.speed_xy_mps / n_xy;
         }
         let vz_max = if d.z < 0.0 { up_mps } else { down_mps };
-        let step_z = (vz_max * dt_s).min(d.z.abs());
-        self.carrot_n_m.z += step_z * d.z.signum();
-        if d.z.abs() > step_z {
+        if d.z.abs() <= vz_max * dt_s {
+            self.carrot_n_m.z = self.goal_n_m.z;
+        } else {
+            self.carrot_n_m.z += vz_max * dt_s * d.z.signum();
             v.z = vz_max * d.z.signum();
         }
         (self.carrot_n_m, v)
@@ -1047,12 +1051,13 @@ impl Commander {
 
     /// Return: climb -> cruise to home at the return altitude -> descend and land.
     fn return_next(&mut self, view: &View, approach: Approach, _out: &mut [Reply]) {
-        let _ = approach;
         let here = view.p_n_m;
         match self.return_phase {
             ReturnPhase::Climb => {
                 self.return_phase = ReturnPhase::Cruise;
-                let goal = Vec3::new(self.home_n_m.x, self.home_n_m.y, here.z);
+                // At the altitude the climb aimed for (the vehicle may still be settling).
+                let goal = Vec3::new(self.home_n_m.x, self.home_n_m.y, approach.goal_n_m.z);
+                let here = Vec3::new(here.x, here.y, approach.goal_n_m.z);
                 // Cruise uses Climb so that arrival calls back here.
                 self.nav = Nav::Climb { approach: Approach::new(here, goal, self.cruise()), yaw_rad: view.yaw_rad };
             }
@@ -1110,6 +1115,10 @@ impl Commander {
                 out.push(text(MavSeverity::MAV_SEVERITY_INFO, "Landing detected"));
                 if matches!(self.nav, Nav::Descend { .. }) {
                     if self.mode == FlightMode::Mission {
+                        if !self.mission_run.reached_sent {
+                            self.mission_run.reached_sent = true;
+                            out.push(Reply::all(codec::mission_item_reached(self.mission_run.current as u16)));
+                        }
                         self.mission_run.finished = true;
                         out.push(Reply::all(self.mission_current_payload()));
                     }
@@ -1482,6 +1491,85 @@ mod tests {
         assert_ne!(c.mode, FlightMode::Return);
         c.tick(10.2, 10.2, 0.01, &air(-2.5), &mut out);
         assert_eq!(c.mode, FlightMode::Return, "COM_DL_LOSS_T = 10 s after the last GCS heartbeat");
+    }
+
+    /// A vehicle that is wherever the target puts it (no dynamics): the commander's sequencing alone.
+    fn fly_ideal(c: &mut Commander, seconds: f64, view: &mut View, out: &mut Vec<Reply>, t: &mut f64) {
+        let dt = 0.02;
+        let end = *t + seconds;
+        while *t < end && c.armed {
+            if let Target::Fly { p_n_m: Some(p), .. } = c.tick(*t, *t, dt, view, out) {
+                view.p_n_m = Vec3::new(p.x, p.y, p.z.min(-0.1));
+                view.on_ground = p.z >= -0.1;
+            } else {
+                c.tick(*t, *t, dt, view, out);
+            }
+            *t += dt;
+        }
+    }
+
+    fn reached(out: &[Reply]) -> Vec<u16> {
+        out.iter()
+            .filter(|r| r.payload.message_id == 46)
+            .map(|r| u16::from_le_bytes([r.payload.bytes[0], r.payload.bytes.get(1).copied().unwrap_or(0)]))
+            .collect()
+    }
+
+    #[test]
+    fn a_mission_with_takeoff_jump_and_land_is_flown_in_order() {
+        let local = |seq: u16, command: u16, x: f64, y: f64, z: f32, params: [f32; 4]| MissionItem {
+            seq,
+            command,
+            frame: 1,
+            current: 0,
+            autocontinue: 1,
+            params,
+            x: (x * 1e4) as i32,
+            y: (y * 1e4) as i32,
+            z,
+            mission_type: 0,
+        };
+        let mut c = commander();
+        c.mission.items = vec![
+            MissionItem { frame: 3, z: 5.0, ..local(0, 22, 0.0, 0.0, 5.0, [0.0; 4]) },
+            local(1, 16, 5.0, 0.0, -5.0, [0.0, 0.3, 0.0, f32::NAN]),
+            local(2, 16, 5.0, 5.0, -5.0, [1.0, 0.3, 0.0, f32::NAN]), // 1 s hold
+            local(3, 177, 0.0, 0.0, 0.0, [1.0, 1.0, 0.0, 0.0]),      // jump to 1, once
+            local(4, 21, 0.0, 0.0, 0.0, [0.0; 4]),
+        ];
+        let mut view = ground();
+        let mut out = Vec::new();
+        assert_eq!(cmd(&mut c, 0.0, 176, [1.0, 4.0, 4.0, 0.0, 0.0, 0.0, 0.0], &view), result::ACCEPTED);
+        assert_eq!(arm(&mut c, 0.0, &view), result::ACCEPTED);
+        let mut t = 0.0;
+        fly_ideal(&mut c, 120.0, &mut view, &mut out, &mut t);
+        assert_eq!(reached(&out), [0, 1, 2, 1, 2, 4], "takeoff, two corners, the jump back once, land");
+        assert!(!c.armed, "disarmed after landing");
+        assert_eq!(c.snapshot_mission().2, MissionState::MISSION_STATE_COMPLETE);
+        assert!((view.p_n_m - Vec3::new(0.0, 0.0, -0.1)).norm() < 1e-6, "{:?}", view.p_n_m);
+    }
+
+    #[test]
+    fn return_climbs_flies_home_and_lands() {
+        let mut c = commander();
+        let i = c.params.index_of("RTL_RETURN_ALT").unwrap();
+        c.params.set(i, 20.0).unwrap();
+        let mut view = ground();
+        let mut out = Vec::new();
+        arm(&mut c, 0.0, &view);
+        cmd(&mut c, 0.0, 22, NAN7, &view);
+        let mut t = 0.0;
+        fly_ideal(&mut c, 5.0, &mut view, &mut out, &mut t);
+        view.p_n_m = Vec3::new(30.0, -40.0, -2.5); // somewhere else
+        cmd(&mut c, t, 20, NAN7, &view);
+        let mut top = 0.0f64;
+        while c.armed && t < 200.0 {
+            fly_ideal(&mut c, 0.1, &mut view, &mut out, &mut t);
+            top = top.max(-view.p_n_m.z);
+        }
+        assert!((top - 20.0).abs() < 1e-6, "climbed to RTL_RETURN_ALT: {top}");
+        assert!((view.p_n_m - Vec3::new(0.0, 0.0, -0.1)).norm() < 1e-6, "{:?}", view.p_n_m);
+        assert!(!c.armed);
     }
 
     #[test]
