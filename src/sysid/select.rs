@@ -250,3 +250,68 @@ pub fn coefficients(design: &Design, candidates: &[Candidate], chosen: &[usize],
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sysid::regress::{Split, BLOCKS};
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+
+    /// 2400 rows in 12 blocks of 20-row chunks; three candidate columns on channels 0, 1 and 3.
+    fn problem(signal: f64) -> (Design, Vec<Candidate>) {
+        let n = 2400;
+        let split = Split {
+            block: (0..n).map(|k| k * BLOCKS / n).collect(),
+            chunk: (0..n).map(|k| k / 20).collect(),
+            chunk_block: (0..n / 20).map(|c| c * 20 * BLOCKS / n).collect(),
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let noise = Normal::new(0.0, 0.1).unwrap();
+        let x = |j: usize, k: usize| -> [f64; 6] {
+            let t = k as f64 * 0.01;
+            let mut c = [0.0; 6];
+            match j {
+                0 => c[0] = (1.3 * t).sin(),
+                1 => c[1] = (0.7 * t).cos(),
+                _ => c[3] = (2.1 * t).sin() * (0.3 * t).cos(),
+            }
+            c
+        };
+        let columns: Vec<Vec<[f64; 6]>> = (0..3).map(|j| (0..n).map(|k| x(j, k)).collect()).collect();
+        let target: Vec<[f64; 6]> =
+            (0..n).map(|k| std::array::from_fn(|c| signal * columns[0][k][c] + noise.sample(&mut rng))).collect();
+        let refs: Vec<&[[f64; 6]]> = columns.iter().map(|c| c.as_slice()).collect();
+        let design = Design::new(&split, &refs, &target);
+        let candidates = (0..3).map(|j| Candidate { name: format!("x{j}"), cols: vec![j], prior: 0 }).collect();
+        (design, candidates)
+    }
+
+    fn floors() -> Floors {
+        Floors { weight: [1e-9; 6], resolution: [1e-6; 6] }
+    }
+
+    #[test]
+    fn the_one_real_column_is_chosen_and_fitted() {
+        let (design, candidates) = problem(2.0);
+        let selection = stepwise(&design, &candidates, &floors(), &|_, _| true);
+        assert_eq!(selection.chosen, vec![0]);
+        let theta = coefficients(&design, &candidates, &selection.chosen, &selection.weights);
+        assert!((theta[0][0] - 2.0).abs() < 0.02, "{theta:?}");
+    }
+
+    #[test]
+    fn noise_alone_adds_nothing() {
+        let (design, candidates) = problem(0.0);
+        let selection = stepwise(&design, &candidates, &floors(), &|_, _| true);
+        assert!(selection.chosen.is_empty(), "{:?}", selection.steps);
+    }
+
+    #[test]
+    fn an_unphysical_fit_is_refused() {
+        let (design, candidates) = problem(2.0);
+        let selection = stepwise(&design, &candidates, &floors(), &|g, theta| g != 0 || theta[0] < 0.0);
+        assert!(selection.chosen.is_empty());
+        assert!(selection.steps[0].candidates.iter().any(|c| c.verdict.contains("not physical")));
+    }
+}
