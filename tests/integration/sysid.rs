@@ -144,6 +144,12 @@ fn nothing_missing_adds_nothing_with_and_without_noise() {
         assert!(a.added.is_empty(), "{:#?}", a.added);
         assert_eq!(a.patched, a.nominal);
     }
+    // With the right model and ideal sensors the equation error is (nearly) zero: the residuals'
+    // signs and frames agree with the physics. The torque keeps the gyro derivative's discretisation
+    // (a few 1e-4 N·m).
+    let a = analysis(&Airframe::falcon_v5(), &ideal);
+    assert!(a.gap_before.force_rmse_n < 1e-9, "{:?}", a.gap_before);
+    assert!(a.gap_before.torque_rmse_nm < 1e-3, "{:?}", a.gap_before);
 }
 
 #[test]
