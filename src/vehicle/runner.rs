@@ -69,6 +69,12 @@ pub struct Sim {
     step_error_reported: bool,
 }
 
+/// PARAM_VALUE of parameter `i` of the table.
+fn param_value_of(params: &Params, i: usize) -> Payload {
+    let p = &params.all()[i];
+    codec::param_value(&p.name, p.wire_value(), p.kind.mav_type(), params.len() as u16, i as u16)
+}
+
 fn unix_us() -> u64 {
     SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_micros() as u64).unwrap_or(0)
 }
@@ -392,15 +398,11 @@ impl Sim {
         let link_s = self.link_s();
         let view = self.view();
         let params = &self.commander.params;
-        let count = params.len() as u16;
         let out = &mut self.replies;
         match inbound {
             Inbound::ParamRequestList => {
-                for (i, p) in params.all().iter().enumerate() {
-                    out.push(Reply::to(
-                        from,
-                        codec::param_value(&p.name, p.wire_value(), p.kind.mav_type(), count, i as u16),
-                    ));
+                for i in 0..params.len() {
+                    out.push(Reply::to(from, param_value_of(params, i)));
                 }
             }
             Inbound::ParamRequestRead { name, index } => {
@@ -410,11 +412,7 @@ impl Sim {
                 };
                 match found {
                     Some(i) => {
-                        let p = &params.all()[i];
-                        out.push(Reply::to(
-                            from,
-                            codec::param_value(&p.name, p.wire_value(), p.kind.mav_type(), count, i as u16),
-                        ));
+                        out.push(Reply::to(from, param_value_of(params, i)));
                     }
                     None => out.push(Reply::to(
                         from,
@@ -432,10 +430,20 @@ impl Sim {
             Inbound::Timesync { ts1, .. } => {
                 out.push(Reply::to(from, codec::timesync_reply((sim_s * 1e9) as i64, ts1, (from.sysid, from.compid))))
             }
+            Inbound::Ftp { request } => out.push(Reply::to(from, codec::ftp_nak(&request, (from.sysid, from.compid)))),
             Inbound::Command(cmd) if matches!(cmd.command, 510 | 511 | 512 | 519 | 520 | 410) => {
                 self.link_command(from, link, &cmd)
             }
-            other => self.commander.handle(sim_s, link_s, from, other, &view, &mut self.replies),
+            other => {
+                let home_before = self.commander.home_n_m;
+                self.commander.handle(sim_s, link_s, from, other, &view, &mut self.replies);
+                if self.commander.home_n_m != home_before {
+                    let snap = self.snapshot();
+                    if let Some(home) = codec::stream_payload(id::HOME_POSITION, &snap) {
+                        self.replies.push(Reply::all(home));
+                    }
+                }
+            }
         }
     }
 
@@ -462,28 +470,12 @@ impl Sim {
         };
         let params = &self.commander.params;
         match result {
-            Ok(i) => {
-                let p = &params.all()[i];
-                self.replies.push(Reply::all(codec::param_value(
-                    &p.name,
-                    p.wire_value(),
-                    p.kind.mav_type(),
-                    params.len() as u16,
-                    i as u16,
-                )));
-            }
+            Ok(i) => self.replies.push(Reply::all(param_value_of(params, i))),
             Err(why) => {
                 self.replies.push(Reply::all(codec::statustext(MavSeverity::MAV_SEVERITY_ERROR, &why)));
                 // Echo the current value so the client sees the set did not happen.
                 if let Some(i) = params.index_of(name) {
-                    let p = &params.all()[i];
-                    self.replies.push(Reply::all(codec::param_value(
-                        &p.name,
-                        p.wire_value(),
-                        p.kind.mav_type(),
-                        params.len() as u16,
-                        i as u16,
-                    )));
+                    self.replies.push(Reply::all(param_value_of(params, i)));
                 }
             }
         }

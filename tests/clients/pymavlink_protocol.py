@@ -7,6 +7,7 @@ import math
 import struct
 import time
 
+import common
 from common import args, check, fail, wait_for
 from pymavlink import mavutil
 
@@ -26,23 +27,23 @@ check(hb.custom_mode == (4 << 16) | (3 << 24) and not hb.base_mode & 128, "boot:
 # Sequence numbers increase by one per message on a link.
 seqs = []
 def collect():
-    msg = m.recv_msg()
-    if msg is not None and msg.get_srcSystem() == a.sysid:
-        seqs.append(msg.get_seq())
-    return len(seqs) >= 50
+    while len(seqs) < 50:
+        msg = m.recv_msg()
+        if msg is None:
+            return False
+        if msg.get_srcSystem() == a.sysid:
+            seqs.append(msg.get_seq())
+    return True
 wait_for(collect, 10, "50 messages")
 check(all((b - a_) % 256 == 1 for a_, b in zip(seqs, seqs[1:])), "sequence increments by 1")
 check(m.WIRE_PROTOCOL_VERSION == "2.0", "MAVLink 2 framing")
 
 S, C = a.sysid, 1
+while m.recv_msg() is not None:  # the telemetry that queued up meanwhile
+    pass
 
 def recv(type_, timeout=3.0, cond=None):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        msg = m.recv_match(type=type_, blocking=True, timeout=0.1)
-        if msg is not None and (cond is None or cond(msg)):
-            return msg
-    return None
+    return common.recv(m, type_, timeout, cond)
 
 def command(cmd, *params, confirmation=0, expect=None):
     p = list(params) + [0.0] * (7 - len(params))
@@ -71,6 +72,12 @@ mav.command_int_send(S, C, 7, 192, 0, 0, 0, 0, 0, 0, 0, 0, 10.0)  # frame 7 = LO
 ack = recv("COMMAND_ACK", cond=lambda x: x.command == 192)
 check(ack is not None and ack.result == 9, "COMMAND_INT with an unsupported frame -> UNSUPPORTED_MAV_FRAME")
 command(400, 1, 0, 0, 0, float("nan"), float("nan"), float("nan"))  # NaN params must not crash
+# MAVLink 1 (pymavlink's default before it hears MAVLink 2) is accepted.
+from pymavlink.dialects.v10 import common as mavlink1
+v1 = mavlink1.MAVLink(None, srcSystem=255, srcComponent=190)
+m.write(mavlink1.MAVLink_command_long_message(S, C, 31995, 0, 0, 0, 0, 0, 0, 0, 0).pack(v1))
+ack = recv("COMMAND_ACK", cond=lambda x: x.command == 31995)
+check(ack is not None and ack.result == 3, "a MAVLink 1 COMMAND_LONG is answered")
 
 # REQUEST_MESSAGE and the legacy capability request.
 command(400, 0, 21196, expect=0)  # force-disarm again
