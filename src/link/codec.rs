@@ -169,6 +169,14 @@ pub enum Inbound {
         tc1: i64,
         ts1: i64,
     },
+    /// MANUAL_CONTROL sticks (QGC's virtual joystick): x pitch, y roll, r yaw in −1000..1000, z
+    /// throttle 0..1000 (500 = centre).
+    ManualControl {
+        x: i16,
+        y: i16,
+        z: i16,
+        r: i16,
+    },
     /// MAVLink-FTP request (answered with a NAK: the vehicle has no file system).
     Ftp {
         request: Vec<u8>,
@@ -316,6 +324,9 @@ fn decode_generated(frame: &Frame, sysid: u8, compid: u8) -> Option<Inbound> {
         // A PING with a target is an answer to someone's ping, not a request.
         MavMessage::PING(m) if m.target_system == 0 => Inbound::Ping { seq: m.seq, time_usec: m.time_usec },
         MavMessage::TIMESYNC(m) if m.tc1 == 0 => Inbound::Timesync { tc1: m.tc1, ts1: m.ts1 },
+        MavMessage::MANUAL_CONTROL(m) if m.target == 0 || m.target == sysid => {
+            Inbound::ManualControl { x: m.x, y: m.y, z: m.z, r: m.r }
+        }
         MavMessage::FILE_TRANSFER_PROTOCOL(m) if to_me(m.target_system, m.target_component) => {
             Inbound::Ftp { request: m.payload.to_vec() }
         }

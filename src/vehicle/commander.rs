@@ -227,6 +227,9 @@ pub struct Commander {
     armed_time_s: f64,
     last_tick_s: f64,
     rejection_text_s: f64,
+    /// Latest MANUAL_CONTROL: (sim s, [forward, right, up, yaw] in −1..1).
+    sticks: Option<(f64, [f64; 4])>,
+    sticks_flying: bool,
 }
 
 impl Commander {
@@ -256,6 +259,8 @@ impl Commander {
             armed_time_s: 0.0,
             last_tick_s: 0.0,
             rejection_text_s: f64::NEG_INFINITY,
+            sticks: None,
+            sticks_flying: false,
         }
     }
 
@@ -351,6 +356,10 @@ impl Commander {
                 }
             }
             Inbound::PositionTarget(t) => self.offboard_setpoint(sim_s, &t, view, out),
+            Inbound::ManualControl { x, y, z, r } => {
+                let n = |v: i16| (f64::from(v) / 1000.0).clamp(-1.0, 1.0);
+                self.sticks = Some((sim_s, [n(x), n(y), (f64::from(z) - 500.0) / 500.0, n(r)]));
+            }
             Inbound::Ping { .. } | Inbound::Timesync { .. } | Inbound::Ftp { .. } | Inbound::Other(_) => {}
         }
     }
@@ -981,6 +990,9 @@ impl Commander {
             self.mission_tick(sim_s, view, out);
         }
         let (up, down) = (self.p("MPC_Z_VEL_MAX_UP"), self.p("MPC_Z_VEL_MAX_DN"));
+        if let Some(target) = self.stick_target(sim_s, view) {
+            return target;
+        }
         match self.nav {
             Nav::None => {
                 self.hold_here(view);
@@ -1025,6 +1037,33 @@ impl Commander {
                 Target::Fly { p_n_m: Some(p), v_n_mps: Some(v), yaw: Yaw::Angle(yaw_rad) }
             }
         }
+    }
+
+    /// Position mode with deflected sticks (MANUAL_CONTROL within the last second, outside a 5 %
+    /// dead band): PX4's POSCTL — sticks command horizontal velocity in the heading frame (up to
+    /// MPC_XY_VEL_MAX), climb rate and yaw rate; released, the vehicle holds where it is.
+    fn stick_target(&mut self, sim_s: f64, view: &View) -> Option<Target> {
+        const DEAD_BAND: f64 = 0.05;
+        const STICK_TIMEOUT_S: f64 = 1.0;
+        const YAW_RATE_MAX_RADPS: f64 = 1.5;
+        if self.mode != FlightMode::Position {
+            return None;
+        }
+        let (t, s) = self.sticks?;
+        let s = s.map(|v| if v.abs() < DEAD_BAND { 0.0 } else { v });
+        if sim_s - t > STICK_TIMEOUT_S || s.iter().all(|v| *v == 0.0) || (self.landed && s[2] <= 0.0) {
+            if std::mem::take(&mut self.sticks_flying) {
+                self.hold_here(view); // released: hold where it is now
+            }
+            return None;
+        }
+        self.sticks_flying = true;
+        let (sin, cos) = view.yaw_rad.sin_cos();
+        let xy_max = self.p("MPC_XY_VEL_MAX");
+        let (f, r) = (s[0] * xy_max, s[1] * xy_max);
+        let vz = if s[2] > 0.0 { -s[2] * self.p("MPC_Z_VEL_MAX_UP") } else { -s[2] * self.p("MPC_Z_VEL_MAX_DN") };
+        let v = Vec3::new(cos * f - sin * r, sin * f + cos * r, vz);
+        Some(Target::Fly { p_n_m: None, v_n_mps: Some(v), yaw: Yaw::Rate(s[3] * YAW_RATE_MAX_RADPS) })
     }
 
     fn climb_done(&mut self, sim_s: f64, view: &View, approach: Approach, yaw_rad: f64, out: &mut Vec<Reply>) {
@@ -1570,6 +1609,31 @@ mod tests {
         assert!((top - 20.0).abs() < 1e-6, "climbed to RTL_RETURN_ALT: {top}");
         assert!((view.p_n_m - Vec3::new(0.0, 0.0, -0.1)).norm() < 1e-6, "{:?}", view.p_n_m);
         assert!(!c.armed);
+    }
+
+    #[test]
+    fn position_mode_flies_the_sticks_and_holds_when_released() {
+        let mut c = commander();
+        let mut out = Vec::new();
+        arm(&mut c, 0.0, &ground());
+        cmd(&mut c, 0.0, 22, NAN7, &ground());
+        c.tick(0.5, 0.5, 0.01, &air(-1.0), &mut out);
+        c.tick(20.0, 20.0, 0.01, &air(-2.5), &mut out);
+        cmd(&mut c, 20.0, 176, [1.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0], &air(-2.5));
+        assert_eq!(c.mode, FlightMode::Position);
+        let east = View { yaw_rad: std::f64::consts::FRAC_PI_2, ..air(-2.5) };
+        c.handle(20.0, 20.0, GCS, Inbound::ManualControl { x: 500, y: 0, z: 500, r: 0 }, &east, &mut out);
+        let Target::Fly { v_n_mps: Some(v), p_n_m: None, .. } = c.tick(20.1, 20.1, 0.01, &east, &mut out) else {
+            panic!()
+        };
+        assert!((v - Vec3::new(0.0, 6.0, 0.0)).norm() < 1e-9, "half stick forward, heading east: {v:?}");
+        c.handle(20.2, 20.2, GCS, Inbound::ManualControl { x: 10, y: -20, z: 510, r: 0 }, &east, &mut out);
+        let held = Vec3::new(3.0, 4.0, -2.5);
+        let Target::Fly { p_n_m: Some(p), .. } = c.tick(20.3, 20.3, 0.01, &View { p_n_m: held, ..east }, &mut out)
+        else {
+            panic!()
+        };
+        assert!((p - held).norm() < 1e-9, "centred sticks hold: {p:?}");
     }
 
     #[test]

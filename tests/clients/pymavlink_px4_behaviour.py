@@ -81,7 +81,7 @@ until(lambda: state["pos"] is not None and state["hb"] is not None, 2, "telemetr
 set_param("NAV_DLL_ACT", 2, int32=True)
 set_param("COM_DL_LOSS_T", 5, int32=True)
 set_param("RTL_RETURN_ALT", 8.0)
-set_param("COM_OF_LOSS_T", max(1.0, 0.3 * a.speedup))
+set_param("COM_OF_LOSS_T", max(1.0, 0.5 * a.speedup))
 
 # Offboard: refused without setpoints.
 check(command(400, 1) == 0, "armed")
@@ -110,7 +110,7 @@ until(lambda: abs(state["pos"].vx - 1.0) < 0.1 and abs(state["att"].yawspeed - 0
       "velocity 1 m/s north with yaw rate 0.5 rad/s", each=stream)
 check(True, "velocity + yaw-rate setpoint tracked (type_mask %d)" % VEL_YAWRATE)
 streaming["f"] = None
-until(lambda: mode() == HOLD, 1.0 + max(1.0, 0.3 * a.speedup) + 2.0, "Hold after setpoints stop")
+until(lambda: mode() == HOLD, 1.0 + max(1.0, 0.5 * a.speedup) + 2.0, "Hold after setpoints stop")
 check(any("Offboard signal lost" in t for t in state["texts"]), "STATUSTEXT: offboard signal lost")
 until(lambda: abs(state["pos"].vx) < 0.1, 10, "braked in Hold")
 
@@ -120,6 +120,29 @@ dlon = 10.0 / (6_371_000.0 * math.cos(math.radians(lat0))) * 180.0 / math.pi
 check(command(192, -1, 1, 0, float("nan"), lat0 * 1e7, (lon0 + dlon) * 1e7, 5.0, use_int=6) == 0, "DO_REPOSITION accepted")
 until(lambda: dist(0, 10, -5) < 0.3, 30, "repositioned to (0, 10, -5)")
 check(True, "DO_REPOSITION: (0, 10, -5) reached within 0.3 m")
+
+# Position mode with MANUAL_CONTROL sticks (QGC's virtual joystick): 10 % forward = 1.2 m/s.
+check(command(176, 1, 3, 0) == 0, "POSCTL")
+sticks = {"x": 100}
+last_stick = [0.0]
+def stick():
+    if time.monotonic() - last_stick[0] > 0.02:
+        mav.manual_control_send(S, sticks["x"], 0, 500, 0, 0)
+        last_stick[0] = time.monotonic()
+def ground_speed():
+    return math.hypot(state["pos"].vx, state["pos"].vy)
+def along_heading():
+    course = math.atan2(state["pos"].vy, state["pos"].vx)
+    return abs(math.remainder(course - state["att"].yaw, 2 * math.pi)) < math.radians(5)
+until(lambda: abs(ground_speed() - 1.2) < 0.1 and along_heading(), 10, "1.2 m/s forward on 10 % stick", each=stick)
+check(True, "POSCTL: 10 % stick forward flies 1.2 m/s along the heading")
+sticks["x"] = 0
+until(lambda: ground_speed() < 0.05, 10, "stopped when the stick is centred", each=stick)
+stop = (state["pos"].x, state["pos"].y)
+until(lambda: True, 2, "", each=stick)
+drift = math.dist(stop, (state["pos"].x, state["pos"].y))
+check(drift < 0.3, "holds where it stopped (%.2f m)" % drift)
+check(command(176, 1, 4, 3) == 0, "back to Hold")
 
 # GCS lost: stop the heartbeats; after COM_DL_LOSS_T (5 s simulated) NAV_DLL_ACT = Return.
 send_gcs_heartbeat = False

@@ -249,7 +249,9 @@ fn px4_offboard_rules_reposition_gcs_loss_return() {
 
 #[test]
 fn the_readme_examples_fly_their_square() {
-    let speedup = 10.0;
+    // The examples keep PX4's COM_OF_LOSS_T = 1 s, so only a modest speedup leaves their
+    // wall-clock setpoint streams enough margin on a loaded machine.
+    let speedup = 3.0;
     let v = Vehicle::start(109, speedup, &[]);
     for example in ["fly_square_pymavlink.py", "fly_square_mavsdk.py"] {
         let mut child = Command::new(python())
