@@ -48,7 +48,7 @@ wait_for(lambda: near(0.0, 0.0, -5.0, 0.3), sim(15.0), "takeoff to 5 m within 0.
 check(True, "took off to 5 m (within 0.3 m)")
 
 # MAVSDK streams offboard setpoints at 20 Hz of wall time; COM_OF_LOSS_T counts simulated time.
-# Faster than real time, scale the timeout as PX4's docs advise for lockstep (>= PX4's 1 s).
+# Faster than real time, scale the timeout so that it stays half a second of wall time (>= PX4's 1 s).
 if not a.default_of_loss:
     param.set_param_float("COM_OF_LOSS_T", min(60.0, max(1.0, 0.5 * a.speedup)))  # PX4 range 0..60 s
 # Offboard position: one setpoint before start (PX4 rule), then fly a corner.
