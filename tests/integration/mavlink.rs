@@ -127,6 +127,14 @@ fn assert_client_passes(script: &str, vehicle: &Vehicle, speedup: f64, extra: &[
     stdout
 }
 
+/// A count from the vehicle's exit summary ("... unsigned 5, bad signature 0, ...").
+fn counter(stderr: &str, name: &str) -> u64 {
+    let line =
+        stderr.lines().find(|l| l.contains("stopped at")).unwrap_or_else(|| panic!("no exit summary in {stderr}"));
+    let after = line.split(&format!("{name} ")).nth(1).unwrap_or_else(|| panic!("no '{name}' in {line}"));
+    after.split(|c: char| !c.is_ascii_digit()).next().and_then(|n| n.parse().ok()).unwrap_or_else(|| panic!("{line}"))
+}
+
 #[test]
 fn pymavlink_discovery_commands_params_missions_modes() {
     let speedup = 5.0;
@@ -193,10 +201,11 @@ fn pymavlink_signing_rejects_unsigned_wrong_key_and_replays() {
     let (status, stderr) = v.stop();
     assert!(status.success(), "{status}");
     // The vehicle counted what it dropped: 5 unsigned, 5 badly signed, 2 replayed.
-    let line = stderr.lines().find(|l| l.contains("stopped at")).expect("exit summary");
-    for expected in ["unsigned 5", "bad signature 5", "replayed 2"] {
-        assert!(line.contains(expected), "{expected}: {line}");
-    }
+    assert_eq!(
+        [counter(&stderr, "unsigned"), counter(&stderr, "bad signature"), counter(&stderr, "replayed")],
+        [5, 5, 2],
+        "{stderr}"
+    );
 }
 
 #[test]
@@ -207,10 +216,7 @@ fn hostile_input_while_hovering_changes_nothing() {
     assert_client_passes("pymavlink_garbage.py", &v, speedup, &extra, Duration::from_secs(60));
     let (status, stderr) = v.stop();
     assert!(status.success(), "{status}: {stderr}");
-    let line = stderr.lines().find(|l| l.contains("stopped at")).expect("exit summary");
-    let garbage: u64 =
-        line.split("garbage datagrams ").nth(1).and_then(|s| s.split(',').next()).and_then(|s| s.parse().ok()).unwrap();
-    assert!(garbage > 1000, "{line}");
+    assert!(counter(&stderr, "garbage datagrams") > 1000, "{stderr}");
 }
 
 #[test]
@@ -286,8 +292,7 @@ fn mavproxy_signs_with_its_passphrase_key() {
     assert_client_passes("mavproxy_session.py", &v, speedup, &extra, Duration::from_secs(90));
     let (status, stderr) = v.stop();
     assert!(status.success(), "{status}");
-    let line = stderr.lines().find(|l| l.contains("stopped at")).expect("exit summary");
-    assert!(line.contains("bad signature 0"), "{line}");
+    assert_eq!(counter(&stderr, "bad signature"), 0, "{stderr}");
 }
 
 /// SHA-256 of `data` as 64 hex digits (Python's hashlib, to keep the test's dependencies small).
