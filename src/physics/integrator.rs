@@ -77,23 +77,6 @@ fn check_inputs(model: &Model, inputs: &Inputs, dt_s: f64) -> Result<(), StepErr
     Ok(())
 }
 
-fn first_non_finite(state: &State) -> Option<&'static str> {
-    let vec_ok = |v: &Vec3| v.iter().all(|c| c.is_finite());
-    if !vec_ok(&state.p_n_m) {
-        Some("position")
-    } else if !vec_ok(&state.v_b_mps) {
-        Some("velocity")
-    } else if !state.q_nb.coords.iter().all(|c| c.is_finite()) {
-        Some("attitude")
-    } else if !vec_ok(&state.w_b_radps) {
-        Some("angular rate")
-    } else if !state.rotor_speed_radps.iter().all(|w| w.is_finite()) {
-        Some("rotor speed")
-    } else {
-        None
-    }
-}
-
 /// Whether the rotors, at the state's speeds, lift the vehicle off its gear: the non-gravitational
 /// force along earth-up exceeds the weight.
 fn lifts_off(model: &Model, state: &State, inputs: &Inputs) -> bool {
@@ -153,7 +136,7 @@ pub fn step(model: &Model, state: &State, inputs: &Inputs, dt_s: f64) -> Result<
         next
     };
     next.t_s = state.t_s + dt_s;
-    match first_non_finite(&next) {
+    match next.first_non_finite() {
         Some(quantity) => Err(StepError::Diverged { t_s: next.t_s, quantity }),
         None => Ok(next),
     }

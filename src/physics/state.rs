@@ -47,12 +47,25 @@ impl State {
 
     /// True when every number in the state is finite.
     pub fn is_finite(&self) -> bool {
-        self.t_s.is_finite()
-            && crate::math::all_finite(&self.p_n_m)
-            && crate::math::all_finite(&self.v_b_mps)
-            && self.q_nb.coords.iter().all(|c| c.is_finite())
-            && crate::math::all_finite(&self.w_b_radps)
-            && self.rotor_speed_radps.iter().all(|w| w.is_finite())
+        self.t_s.is_finite() && self.first_non_finite().is_none()
+    }
+
+    /// The first physical quantity (time aside) with a non-finite component, if any.
+    pub fn first_non_finite(&self) -> Option<&'static str> {
+        use crate::math::all_finite;
+        if !all_finite(&self.p_n_m) {
+            Some("position")
+        } else if !all_finite(&self.v_b_mps) {
+            Some("velocity")
+        } else if !self.q_nb.coords.iter().all(|c| c.is_finite()) {
+            Some("attitude")
+        } else if !all_finite(&self.w_b_radps) {
+            Some("angular rate")
+        } else if !self.rotor_speed_radps.iter().all(|w| w.is_finite()) {
+            Some("rotor speed")
+        } else {
+            None
+        }
     }
 }
 
