@@ -7,6 +7,18 @@ use octosim::airframe::Airframe;
 use octosim::sysid::{self, Progress};
 use std::path::PathBuf;
 
+/// `octosim discrepancy --help`'s examples.
+pub const EXAMPLES: &str = "\
+Examples:
+  octosim scenario exp2 --airframe airframes/falcon_v5_coaxial.toml --out ex
+  octosim discrepancy --log ex/log.csv --out ex/report    names coaxial_interference, fits it
+  octosim discrepancy --airframe airframes/crazyflie.toml \\
+      --log B2.csv --log B3.csv --validate B10.csv --out cf    real flights, one held out
+  octosim discrepancy --log flight.ulg --out report        a PX4 ULog as it is
+
+It writes report.md (read this first), report.json, the improved airframe.toml and SVG plots.
+More: docs/sysid.md.";
+
 #[derive(Debug, Clone, Args)]
 pub struct DiscrepancyArgs {
     #[command(flatten)]

@@ -26,18 +26,21 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// The SITL vehicle: MAVLink over UDP, until Ctrl-C (the default command).
+    #[command(after_help = run::EXAMPLES)]
     Run(run::RunArgs),
     /// Open-loop physics from rotor-speed commands, no autopilot.
     Replay(replay::ReplayArgs),
     /// Headless runs of the paper's experiments (exp1, exp2): CSV log, SVG plots, JSON numbers.
+    #[command(after_help = scenario::EXAMPLES)]
     Scenario(scenario::ScenarioArgs),
     /// PSO tuning of the 18 cascade gains (paper Section 4.1, eq. 50).
     Tune(tune::TuneArgs),
     /// Find where model and flight log disagree, name and fit the missing effect.
+    #[command(after_help = discrepancy::EXAMPLES)]
     Discrepancy(discrepancy::DiscrepancyArgs),
     /// PX4 ULog to the flight-log CSV (docs/log-format.md).
     Convert(convert::ConvertArgs),
-    /// Physics throughput figures.
+    /// Speed figures: the physics step (full and narrowed model) and closed-loop flights per second.
     Bench(bench::BenchArgs),
     /// Many headless closed-loop flights over a plan's varied parameters, weather, failures, gains.
     Sweep(sweep::SweepArgs),
@@ -66,9 +69,19 @@ pub struct ModelArgs {
     /// Airframe TOML file (default: the embedded Falcon V5).
     #[arg(long, value_name = "FILE")]
     pub airframe: Option<PathBuf>,
-    /// Switch an effect off (gyroscopic, coriolis, ..., battery_sag: the README's effect table); repeatable.
-    #[arg(long = "disable", value_name = "NAME")]
+    #[arg(long = "disable", value_name = "EFFECT", help = disable_help())]
     pub disable: Vec<String>,
+}
+
+/// `--disable`'s help: every effect name.
+fn disable_help() -> String {
+    use octosim::physics::{EFFECT_NAMES, VALUE_EFFECT_NAMES};
+    format!(
+        "Switch one effect of the model off; repeatable. Effects: {}; and those that live in values \
+         (zeroed): {} (docs/model.md#effects)",
+        EFFECT_NAMES.join(", "),
+        VALUE_EFFECT_NAMES.join(", ")
+    )
 }
 
 impl TryFrom<&ModelArgs> for Airframe {

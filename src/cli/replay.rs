@@ -14,7 +14,7 @@ pub struct ReplayArgs {
     /// CSV with t_s, w1_radps … wN_radps (and optionally vbat_v), or a flight log (CSV or PX4 ULog).
     #[arg(long, value_name = "FILE.csv")]
     pub inputs: PathBuf,
-    /// Output flight log.
+    /// Flight log to write: the simulated state at every input row (docs/log-format.md).
     #[arg(long, value_name = "FILE.csv")]
     pub out: PathBuf,
 }

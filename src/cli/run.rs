@@ -9,33 +9,51 @@ use octosim::link::{wire, LinkSpec};
 use octosim::vehicle::{self, Geo};
 use std::path::PathBuf;
 
+/// `octosim run --help`'s examples.
+pub const EXAMPLES: &str = "\
+Examples:
+  octosim run                                  the Falcon V5 on PX4 SITL's ports (14550, 14540)
+  octosim run --instance 1                     a second vehicle: ports 18571, 14581 -> 14541, sysid 2
+  octosim run --speedup 10 --log flight.ulg    ten times real time, a PX4 ULog of the flight
+  octosim run --airframe airframes/quad_x.toml --disable blade_flapping
+  octosim run --link udpout:192.168.1.20:14550 a ground station on another machine
+
+Connect QGroundControl (it listens on 14550) or MAVSDK/pymavlink on udpin://0.0.0.0:14540.
+More: docs/vehicle.md.";
+
 #[derive(Debug, Clone, Default, Args)]
 pub struct RunArgs {
     #[command(flatten)]
     pub model: ModelArgs,
-    /// Simulated time per wall-clock time (1 = real time).
-    #[arg(long, default_value_t = 1.0)]
+    /// Simulated seconds per wall-clock second: 1 is real time, 10 flies ten times faster
+    /// (up to 10000; where one core cannot keep up, the vehicle flies as fast as it can).
+    #[arg(long, value_name = "FACTOR", default_value_t = 1.0)]
     pub speedup: f64,
-    /// Instance number: shifts the ports (18570+N, 14580+N -> 14540+N) and the default sysid.
-    #[arg(long, default_value_t = 0)]
+    /// Instance number N, for several vehicles on one machine, as PX4 SITL: the ground-station
+    /// link binds UDP 18570+N and sends to 14550, the API link binds 14580+N and sends to
+    /// 14540+N, and the system id defaults to N+1 (docs/vehicle.md#identity-and-ports).
+    #[arg(long, value_name = "N", default_value_t = 0)]
     pub instance: u16,
-    /// MAVLink system id (default: instance + 1).
-    #[arg(long)]
+    /// MAVLink system id, 1 to 255 (default: instance + 1).
+    #[arg(long, value_name = "ID")]
     pub sysid: Option<u16>,
-    /// Home position as LAT,LON,ALT (deg, deg, m AMSL).
+    /// Home position as LAT,LON,ALT in degrees, degrees and metres above mean sea level
+    /// (default: PX4 SITL's home, 47.397742,8.545594,488).
     #[arg(long, value_name = "LAT,LON,ALT")]
     pub home: Option<String>,
-    /// Extra link: udpout:HOST:PORT or udpin:ADDR:PORT; repeatable.
+    /// An extra MAVLink link: udpout:HOST:PORT sends to HOST:PORT (a ground station that
+    /// listens), udpin:ADDR:PORT listens on ADDR:PORT and answers whoever sends; repeatable.
     #[arg(long = "link", value_name = "KIND:ADDR:PORT")]
     pub links: Vec<String>,
-    /// MAVLink 2 signing key, 32 bytes as 64 hex digits; unsigned input is then rejected.
+    /// MAVLink 2 signing key, 32 bytes as 64 hex digits: every frame sent is signed, and
+    /// unsigned or wrongly signed input is dropped and counted.
     #[arg(long, value_name = "HEX64")]
     pub signing_key: Option<String>,
-    /// Flight log to write every 1 ms step: the CSV, or a PX4 ULog (for Flight Review,
-    /// PlotJuggler) when the name ends in .ulg.
+    /// Flight log, one row every 1 ms step: the CSV of docs/log-format.md, or a PX4 ULog (for
+    /// Flight Review, PlotJuggler, pyulog) when the name ends in .ulg. Flushed on Ctrl-C.
     #[arg(long, value_name = "FILE.csv|FILE.ulg")]
     pub log: Option<PathBuf>,
-    /// MAVLink telemetry log to write.
+    /// MAVLink telemetry log (every frame in and out, as QGroundControl and MAVProxy write it).
     #[arg(long, value_name = "FILE.tlog")]
     pub tlog: Option<PathBuf>,
 }

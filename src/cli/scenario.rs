@@ -10,11 +10,22 @@ use octosim::scenario::{self, Scenario, Summary, LOG_RATE_HZ};
 use octosim::simulation::SimConfig;
 use std::path::PathBuf;
 
+/// `octosim scenario --help`'s examples.
+pub const EXAMPLES: &str = "\
+Examples:
+  octosim scenario exp1 --out out/exp1                    the paper's Experiment 1: log.csv, SVGs, summary.json
+  octosim scenario exp2 --out out/exp2 --disable gyroscopic --disable coriolis
+  octosim scenario exp1 --out out/windy --sensors typical --wind 5 --turbulence 1 --seed 7
+  octosim scenario exp1 --out out/rotor3 --fail motor:3:off@10 --ulog
+
+More: docs/autopilot.md (the experiments), docs/model.md#effects (the effects).";
+
 #[derive(Debug, Clone, Args)]
 pub struct ScenarioArgs {
-    /// Scenario name (exp1, exp2).
+    /// Scenario name: exp1 (the paper's Experiment 1: climb to 3 m, then a 0.45 m/s ramp in x and y for 50 s) or
+    /// exp2 (Experiment 2: exp1 with a 4 m step in y and a 180° turn at 21 s).
     pub name: String,
-    /// Output folder.
+    /// Output folder (created): log.csv, the SVG figures and summary.json.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
     #[command(flatten)]

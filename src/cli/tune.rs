@@ -10,19 +10,20 @@ use std::path::PathBuf;
 
 #[derive(Debug, Clone, Args)]
 pub struct TuneArgs {
-    /// Gains file (TOML) to write.
+    /// Gains file (TOML) to write; fly it with `scenario --gains FILE` or copy it into an
+    /// airframe's `[autopilot]` table.
     #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
     #[command(flatten)]
     pub model: ModelArgs,
-    /// Random seed of the swarm.
-    #[arg(long, default_value_t = 1)]
+    /// Random seed of the swarm (the same seed gives the same gains).
+    #[arg(long, value_name = "N", default_value_t = 1)]
     pub seed: u64,
-    /// Particles of the swarm (per stage).
-    #[arg(long, default_value_t = 30)]
+    /// Particles of the swarm, per stage (more search the gains more widely, and take longer).
+    #[arg(long, value_name = "N", default_value_t = 30)]
     pub particles: usize,
     /// PSO iterations per stage.
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, value_name = "N", default_value_t = 30)]
     pub iterations: usize,
 }
 

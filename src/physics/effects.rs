@@ -52,9 +52,14 @@ pub const EFFECT_NAMES: [&str; 13] = [
     "battery_sag",
 ];
 
-/// An effect name that is not one of [`EFFECT_NAMES`].
+/// The effects that live in parameter values rather than in a switch: switching one off zeroes
+/// its values (`Airframe::disable_all`).
+pub const VALUE_EFFECT_NAMES: [&str; 5] =
+    ["accel_bias", "gyro_bias", "actuator_delay", "cg_offset", "thrust_imbalance"];
+
+/// An effect name that is not one of [`EFFECT_NAMES`] or [`VALUE_EFFECT_NAMES`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown effect `{0}` (expected one of: {names})", names = EFFECT_NAMES.join(", "))]
+#[error("unknown effect `{0}` (expected one of: {switches}, {values})", switches = EFFECT_NAMES.join(", "), values = VALUE_EFFECT_NAMES.join(", "))]
 pub struct UnknownEffect(pub String);
 
 impl Default for Effects {

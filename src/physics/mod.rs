@@ -26,7 +26,7 @@ pub mod state;
 pub mod wind;
 
 pub use actuator::CommandDelay;
-pub use effects::{Effects, UnknownEffect, EFFECT_NAMES};
+pub use effects::{Effects, UnknownEffect, EFFECT_NAMES, VALUE_EFFECT_NAMES};
 pub use faults::{RotorFault, RotorFaults};
 pub use integrator::{step, StepError};
 pub use model::{BodyInertia, Model, ModelError, Rotor, Terms, MAX_ROTORS};

@@ -134,3 +134,39 @@ fn bad_airframe_is_one_line_naming_file_line_field() {
     assert_eq!(stderr.lines().count(), 1, "{stderr}");
     assert!(stderr.contains("frame.toml:9: body.mass_kg"), "{stderr}");
 }
+
+/// `--help` of every command: each flag says what it takes; `--disable` lists every effect name,
+/// `--instance` the ports it shifts; run, scenario and discrepancy end with examples.
+#[test]
+fn every_flag_is_explained_in_help() {
+    let commands = ["run", "replay", "scenario", "tune", "discrepancy", "convert", "bench", "sweep", "gather"];
+    for command in commands {
+        let out = run(&[command, "--help"]);
+        assert!(out.status.success(), "{command} --help: {}", String::from_utf8_lossy(&out.stderr));
+        let help = String::from_utf8_lossy(&out.stdout).to_string();
+        // A flag line: `  -x, --name <VALUE>  text` or `      --name  text`; the text must follow.
+        for line in help.lines().filter(|l| l.trim_start().starts_with("--") || l.trim_start().starts_with("-h")) {
+            let trimmed = line.trim_start();
+            let flag_end = trimmed.find("  ").unwrap_or(trimmed.len());
+            let text = trimmed[flag_end..].trim();
+            // Long help puts the text on the next line; short help beside the flag.
+            let described = !text.is_empty() || help.contains(&format!("{}\n          ", &trimmed[..flag_end]));
+            assert!(described, "{command} --help: `{trimmed}` has no description\n{help}");
+        }
+        if command != "bench" && command != "sweep" && command != "gather" && command != "tune" {
+            assert!(help.contains("--airframe"), "{command}");
+        }
+        if ["run", "scenario", "discrepancy"].contains(&command) {
+            assert!(help.contains("Examples:\n  octosim "), "{command} --help has no examples\n{help}");
+        }
+        if command != "bench" && command != "sweep" && command != "gather" {
+            for name in octosim::physics::EFFECT_NAMES.iter().chain(&octosim::physics::VALUE_EFFECT_NAMES) {
+                assert!(help.contains(name), "{command} --help: --disable does not list `{name}`");
+            }
+        }
+    }
+    let run_help = String::from_utf8_lossy(&run(&["run", "--help"]).stdout).to_string();
+    for port in ["18570+N", "14550", "14580+N", "14540+N", "N+1"] {
+        assert!(run_help.contains(port), "run --help: --instance does not say {port}");
+    }
+}
