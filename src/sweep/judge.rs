@@ -6,7 +6,7 @@ use super::RunSpec;
 use crate::math::Vec3;
 use crate::physics::{Model, State, DT_S};
 use crate::scenario::{simulate_until, StepView};
-use crate::simulation::{SensorMode, SimConfig};
+use crate::simulation::SimConfig;
 use std::ops::ControlFlow;
 
 /// How a run ended.
@@ -237,7 +237,7 @@ fn fly_scenario(plan: &Plan, spec: &RunSpec, model: &Model, scenario: &crate::sc
     let end = scenario.waypoints.last().expect("checked scenario");
     let mut judge = Judge::new(plan.limits, scenario.start_p_n_m, scenario.error_window_start_s, model);
     let mut arrived_s = None;
-    let sim = SimConfig::new(SensorMode::Ideal, spec.seed);
+    let sim = SimConfig::new(plan.sensors, spec.seed);
     let result = simulate_until(model, &spec.autopilot, &scenario, &sim, |v: &StepView| {
         let flow = judge.add(v.state, Some(&v.path.p_n_m), &v.command_radps[..model.rotor_count]);
         if arrived_s.is_none() && v.state.t_s >= end.t_s && (v.state.p_n_m - end.p_n_m).norm() <= plan.limits.arrival_m

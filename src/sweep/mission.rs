@@ -13,7 +13,7 @@ use crate::link::codec::{Command, Request, VehicleCommand};
 use crate::link::FlightMode;
 use crate::math::{euler_rpy, Vec3};
 use crate::physics::{Model, State, DT_S, MAX_ROTORS};
-use crate::simulation::{SensorMode, SimConfig, Simulation};
+use crate::simulation::{SimConfig, Simulation};
 use crate::vehicle::commander::{Commander, Event, Geo, Now, Target, Throttle, View};
 use crate::vehicle::control::{CascadeController, Controller};
 use crate::vehicle::params::Params;
@@ -175,7 +175,7 @@ pub fn fly_observed(
     let mut commander = Commander::new(Params::new(1, controller.params()), origin);
     commander.mission.items = mission.items.clone();
     let start = State::at_rest(Vec3::zeros(), 0.0, model.gear_height_m);
-    let mut vehicle = Simulation::new(model, start, &SimConfig::new(SensorMode::Ideal, spec.seed), DT_S);
+    let mut vehicle = Simulation::new(model, start, &SimConfig::new(plan.sensors, spec.seed), DT_S);
     if let Some(failure) = &spec.failure {
         vehicle.schedule(&[failure.scheduled()]);
     }

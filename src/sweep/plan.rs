@@ -4,6 +4,7 @@
 
 use crate::airframe::Airframe;
 use crate::autopilot::AutopilotConfig;
+use crate::simulation::SensorMode;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -29,6 +30,7 @@ struct PlanFile {
     seed: Option<u64>,
     airframe: Option<PathBuf>,
     gains: Option<PathBuf>,
+    sensors: Option<String>,
     #[serde(default)]
     limits: Limits,
     #[serde(default)]
@@ -189,6 +191,9 @@ pub struct Plan {
     /// The gains files a `gains` grid names, loaded, in the grid's order.
     pub gains_files: Vec<(String, AutopilotConfig)>,
     pub limits: Limits,
+    /// What the autopilot flies on (`sensors = "ideal"`, the default, or `"typical"`: PX4-class
+    /// sensors fused by the EKF, seeded per run).
+    pub sensors: SensorMode,
     /// In name order.
     pub keys: Vec<Key>,
 }
@@ -264,6 +269,13 @@ impl Plan {
                 ))
             }
         };
+        let sensors = match raw.sensors.as_deref() {
+            None | Some("ideal") => SensorMode::Ideal,
+            Some("typical") => SensorMode::typical(),
+            Some(other) => {
+                return Err(error("sensors", format!("`{other}` is not a sensor set (expected ideal or typical)")))
+            }
+        };
         let runs_per_point = raw.runs.unwrap_or(1);
         if runs_per_point == 0 {
             return Err(error("runs", "must be at least 1".into()));
@@ -317,6 +329,7 @@ impl Plan {
             autopilot,
             gains_files,
             limits: raw.limits,
+            sensors,
             keys,
         };
         if plan.run_count().is_none() {

@@ -88,6 +88,7 @@ fn bad_plans_name_the_key() {
         ("flight = \"exp1\"\nrunz = 3\n", "runz", "unknown field"),
         ("flight = \"exp3\"\n", "flight", "exp3"),
         ("flight = \"exp1\"\nruns = 0\n", "runs", "at least 1"),
+        ("flight = \"exp1\"\nsensors = \"perfect\"\n", "sensors", "ideal or typical"),
     ];
     for (text, key, words) in cases {
         let err = plan(text).unwrap_err();
@@ -170,4 +171,19 @@ fn a_qgc_plan_flies_its_waypoints_and_lands_at_home() {
     let end = last.unwrap();
     assert!(end.on_ground && end.p_n_m.xy().norm() < 1.0, "back home: {:?}", end.p_n_m);
     assert!(metrics.time_to_complete_s.unwrap() > 30.0, "{metrics:?}");
+}
+
+#[test]
+fn typical_sensors_fly_on_the_estimate_seeded_per_run() {
+    let text = |sensors: &str| format!("flight = \"exp1\"\nruns = 2\nseed = 5\nsensors = \"{sensors}\"\n");
+    let ideal = plan(&text("ideal")).unwrap();
+    let typical = plan(&text("typical")).unwrap();
+    let (a, b) = (fly_run(&ideal, 0).metrics, fly_run(&typical, 0).metrics);
+    assert_eq!(b.outcome, Outcome::Completed, "{b:?}");
+    // The estimate's noise shows in the tracking, a little: not the ideal run's numbers, and close.
+    assert_ne!(a.tracking_rmse_m, b.tracking_rmse_m);
+    let (rmse_a, rmse_b) = (a.tracking_rmse_m.unwrap(), b.tracking_rmse_m.unwrap());
+    assert!((rmse_a - rmse_b).abs() < 0.2, "{a:?} {b:?}");
+    assert_eq!(fly_run(&typical, 1).metrics, fly_run(&typical, 1).metrics, "deterministic");
+    assert_ne!(fly_run(&typical, 1).metrics.tracking_rmse_m, b.tracking_rmse_m, "each run its own noise");
 }
