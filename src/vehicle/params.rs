@@ -300,7 +300,9 @@ pub fn serve(
     }
 }
 
-fn set(
+/// Sets `name` as PARAM_SET would (the controller's parameters reach the controller, a refusal
+/// puts the old values back); returns its index.
+pub fn set(
     params: &mut Params,
     controller: &mut dyn Controller,
     name: &str,

@@ -4,12 +4,14 @@
 
 use super::commander::{Commander, Event, Now, Target, Throttle, View};
 use super::control::Controller;
+use super::ftp::FtpServer;
 use super::params::{self, Params};
 use super::recorder::Recorder;
 use super::reply::{Client, Reply};
 use super::{outputs, telemetry, Config, VehicleError};
 use crate::flightlog::Sample;
-use crate::link::codec::{self, id, Inbound};
+use crate::link::codec::ftp::FtpRequest;
+use crate::link::codec::{self, id, Inbound, WireValue};
 use crate::link::udp::{Counters, Link};
 use crate::link::wire::Sender;
 use crate::math::{euler_rpy, Vec3};
@@ -47,6 +49,8 @@ pub struct Sim {
     step_error_reported: bool,
     /// The actuator's pure delay (`[rotors] actuator_delay_s`) between command and motor.
     delay: physics::CommandDelay,
+    /// MAVLink FTP's sessions.
+    ftp: FtpServer,
 }
 
 impl Sim {
@@ -95,6 +99,7 @@ impl Sim {
             outputs: outputs::Outputs { pwm_us: [0; outputs::OUTPUTS], rotor_cmd_radps: [0.0; MAX_ROTORS] },
             step_error_reported: false,
             delay,
+            ftp: FtpServer::default(),
         })
     }
 
@@ -242,6 +247,38 @@ impl Sim {
             }
         }
         self.flush_replies();
+    }
+
+    /// A MAVLink FTP request: the answers go back to `from`; a finished upload of the parameter
+    /// file sets its parameters as PARAM_SETs would (each change broadcast as a PARAM_VALUE).
+    pub(super) fn ftp_request(&mut self, from: Client, request: FtpRequest) {
+        let to = (from.sysid, from.compid);
+        let outcome = self.ftp.handle(to, &request, self.commander.params());
+        if let Some(entries) = outcome.params_uploaded {
+            for entry in entries {
+                let param_type = match entry.kind {
+                    codec::ParamType::Int32 => codec::ParamType::Int32.code(),
+                    codec::ParamType::Real32 => codec::ParamType::Real32.code(),
+                };
+                let value = WireValue { value: f32::from_bits(entry.bits), param_type };
+                match params::set(self.commander.params_mut(), self.controller.as_mut(), &entry.name, value) {
+                    Ok(i) => self.replies.push(Reply::all(self.commander.params().payload(i))),
+                    Err(why) => self.replies.push(Reply::all(codec::telemetry::statustext(
+                        mavlink::dialects::common::MavSeverity::MAV_SEVERITY_WARNING,
+                        &format!("param.pck: {why}"),
+                    ))),
+                }
+            }
+            if let Some(log) = self.log.as_mut() {
+                if log.params_changed(self.commander.params()).is_err() {
+                    eprintln!("octosim: writing the --log failed; logging stopped");
+                    self.log = None;
+                }
+            }
+        }
+        for response in outcome.responses {
+            self.replies.push(Reply::to(from, response.payload(to)));
+        }
     }
 
     /// Unix time of the simulated now, µs.

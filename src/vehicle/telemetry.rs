@@ -5,7 +5,7 @@
 use super::outputs::OUTPUTS;
 use super::reply::{Client, Dest, Reply};
 use super::sim::Sim;
-use crate::link::codec::telemetry::{can_send, ftp_nak, message_interval, ping_reply, stream_payload, timesync_reply};
+use crate::link::codec::telemetry::{can_send, message_interval, ping_reply, stream_payload, timesync_reply};
 use crate::link::codec::{id, CommandResult, Imu, Interval, LinkRequest, Snapshot, Truth, VehicleCommand};
 use crate::link::udp::Stream;
 use crate::link::wire::{self, Payload};
@@ -214,7 +214,7 @@ impl Sim {
                 let now_ns = (self.sim_s() * 1e9) as i64;
                 self.replies.push(Reply::to(from, timesync_reply(now_ns, ts1, to)));
             }
-            LinkRequest::Ftp { request } => self.replies.push(Reply::to(from, ftp_nak(&request, to))),
+            LinkRequest::Ftp(request) => self.ftp_request(from, request),
             LinkRequest::Command(command) => {
                 let (result, reply) = self.link_command(from.peer.link, command.command);
                 self.replies.push(Reply::to(from, command.ack(result, to)));

@@ -3,6 +3,7 @@
 //! [`Snapshot`] and replies become payloads. No sockets, no clocks. Protocol numbers stop here:
 //! - [`command`]: COMMAND_LONG/INT -> [`VehicleCommand`], [`Altitude`] for every MAV_FRAME, the ACK;
 //! - [`mission`]: mission items -> [`MissionCommand`] and [`ItemPosition`], the mission replies;
+//! - [`ftp`]: FILE_TRANSFER_PROTOCOL -> [`ftp::FtpRequest`], and its ACK/NAK;
 //! - [`offboard`]: SET_POSITION_TARGET_LOCAL_NED's type_mask and frame -> [`OffboardSetpoint`];
 //! - [`telemetry`]: the snapshot -> streamed messages, and the other replies.
 //!
@@ -15,6 +16,7 @@
 #![allow(deprecated)]
 
 pub mod command;
+pub mod ftp;
 pub mod mission;
 pub mod offboard;
 pub mod telemetry;
@@ -230,10 +232,8 @@ pub enum LinkRequest {
     Timesync {
         ts1: i64,
     },
-    /// MAVLink-FTP (answered with a NAK: the vehicle has no file system).
-    Ftp {
-        request: Vec<u8>,
-    },
+    /// MAVLink FTP (`vehicle::ftp` serves it).
+    Ftp(ftp::FtpRequest),
 }
 
 fn f32_at(p: &[u8], at: usize) -> f32 {
@@ -385,7 +385,7 @@ fn decode_generated(frame: &Frame, sysid: u8, compid: u8) -> Option<Inbound> {
             m.vel,
         ))),
         MavMessage::FILE_TRANSFER_PROTOCOL(m) if to_me(m.target_system, m.target_component) => {
-            Inbound::Link(LinkRequest::Ftp { request: m.payload.to_vec() })
+            Inbound::Link(LinkRequest::Ftp(ftp::FtpRequest::from_payload(&m.payload)))
         }
         other => Inbound::Other(mavlink::Message::message_id(&other)),
     })

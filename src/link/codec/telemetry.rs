@@ -1,7 +1,7 @@
 //! Outgoing: the vehicle's [`Snapshot`] -> telemetry messages, and the replies that are not about
 //! commands or missions (parameters, STATUSTEXT, message intervals, PING, TIMESYNC, FTP).
 
-use super::{id, padded, ParamType};
+use super::{id, ParamType};
 use crate::link::mode::FlightMode;
 use crate::link::wire::Payload;
 use crate::math::Vec3;
@@ -142,6 +142,7 @@ pub fn capabilities() -> MavProtocolCapability {
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_FTP
 }
 
 fn lat_lon_e7(deg: f64) -> i32 {
@@ -467,30 +468,6 @@ pub fn message_interval(message_id: u16, interval_us: i32) -> Payload {
 
 pub fn ping_reply(seq: u32, time_usec: u64, target: (u8, u8)) -> Payload {
     Payload::of(&MavMessage::PING(PING_DATA { time_usec, seq, target_system: target.0, target_component: target.1 }))
-}
-
-/// The MAVLink-FTP NAK for a request: "file not found" for opens (so MAVProxy's parameter
-/// download falls back to the parameter protocol at once), "unknown command" otherwise.
-pub fn ftp_nak(request: &[u8], target: (u8, u8)) -> Payload {
-    const NAK: u8 = 129;
-    const OPEN_FILE_RO: u8 = 4;
-    const ERR_UNKNOWN_COMMAND: u8 = 7;
-    const ERR_FILE_NOT_FOUND: u8 = 10;
-    let req = padded(request, 12);
-    let seq = u16::from_le_bytes([req[0], req[1]]).wrapping_add(1);
-    let mut payload = [0u8; 251];
-    payload[0..2].copy_from_slice(&seq.to_le_bytes());
-    payload[2] = req[2]; // session
-    payload[3] = NAK;
-    payload[4] = 1; // size: one error byte
-    payload[5] = req[3]; // the request's opcode
-    payload[12] = if req[3] == OPEN_FILE_RO { ERR_FILE_NOT_FOUND } else { ERR_UNKNOWN_COMMAND };
-    Payload::of(&MavMessage::FILE_TRANSFER_PROTOCOL(FILE_TRANSFER_PROTOCOL_DATA {
-        target_network: 0,
-        target_system: target.0,
-        target_component: target.1,
-        payload,
-    }))
 }
 
 pub fn timesync_reply(now_ns: i64, ts1: i64, target: (u8, u8)) -> Payload {
