@@ -39,6 +39,8 @@ pub struct Counters {
     pub sent: u64,
     /// Sends the socket refused (full buffer, unreachable).
     pub send_errors: u64,
+    /// Frames of other systems or components passed on to this link's peers.
+    pub forwarded: u64,
 }
 
 /// A telemetry stream on this link: message id, interval in simulated seconds, next due time.
@@ -182,6 +184,17 @@ impl Link {
             self.transmit(&bytes, addr);
         }
         bytes
+    }
+
+    /// Sends another system's frame, unchanged, to every live peer (MAVLink forwarding).
+    pub fn forward(&mut self, raw: &[u8]) {
+        let now = Instant::now();
+        self.peers.retain(|p| p.fixed || now.duration_since(p.last_heard) < PEER_EXPIRY);
+        for i in 0..self.peers.len() {
+            let addr = self.peers[i].addr;
+            self.transmit(raw, addr);
+        }
+        self.counters.forwarded += 1;
     }
 
     fn frame(&mut self, sender: Sender, payload: &Payload, now_10us: u64) -> Vec<u8> {

@@ -31,6 +31,8 @@ pub struct Frame {
     pub payload: Vec<u8>,
     /// `(link_id, timestamp_10us)` of a signed MAVLink 2 frame.
     pub signature: Option<(u8, u64)>,
+    /// The frame's bytes as received (what forwarding passes on, unchanged).
+    pub raw: Vec<u8>,
     raw_v2: Option<Box<MAVLinkV2MessageRaw>>,
 }
 
@@ -40,6 +42,23 @@ impl Frame {
     pub fn message(&self) -> Result<MavMessage, mavlink::error::ParserError> {
         MavMessage::parse(self.version, self.message_id, &self.payload)
     }
+
+    /// The (target_system, target_component) the frame is addressed to; 0 where the message has
+    /// no such field (broadcast). Commands and mission items whose enums the dialect does not know
+    /// are read at their fields' offsets.
+    pub fn targets(&self) -> (u8, u8) {
+        if let Ok(message) = self.message() {
+            return (message.target_system_id().unwrap_or(0), message.target_component_id().unwrap_or(0));
+        }
+        let at = |i: usize| self.payload.get(i).copied().unwrap_or(0);
+        match self.message_id {
+            // COMMAND_INT, COMMAND_LONG: target_system at 30, target_component at 31.
+            75 | 76 => (at(30), at(31)),
+            // MISSION_ITEM, MISSION_ITEM_INT: at 32 and 33.
+            39 | 73 => (at(32), at(33)),
+            _ => (0, 0),
+        }
+    }
 }
 
 /// Every CRC-valid frame in one datagram (each datagram is parsed on its own, so bytes of one
@@ -48,9 +67,9 @@ pub fn frames_in_datagram(datagram: &[u8]) -> Vec<Frame> {
     let mut reader = MavlinkReader::new(datagram);
     let mut frames = Vec::new();
     while let Ok(raw) = reader.read_any_raw_message::<MavMessage>() {
-        let (version, raw_v2) = match &raw {
-            MAVLinkMessageRaw::V1(_) => (MavlinkVersion::V1, None),
-            MAVLinkMessageRaw::V2(v2) => (MavlinkVersion::V2, Some(Box::new(*v2))),
+        let (version, raw_v2, bytes) = match &raw {
+            MAVLinkMessageRaw::V1(v1) => (MavlinkVersion::V1, None, v1.raw_bytes().to_vec()),
+            MAVLinkMessageRaw::V2(v2) => (MavlinkVersion::V2, Some(Box::new(*v2)), v2.raw_bytes().to_vec()),
         };
         let Ok(system_id) = u8::try_from(raw.system_id()) else { continue };
         let signature = raw_v2
@@ -65,6 +84,7 @@ pub fn frames_in_datagram(datagram: &[u8]) -> Vec<Frame> {
             message_id: raw.message_id(),
             payload: raw.payload().to_vec(),
             signature,
+            raw: bytes,
             raw_v2,
         });
     }

@@ -110,6 +110,7 @@ parameters! {
     MAV_0_FORWARD: Int32, 1, 0, 1, "forward other systems' messages received on the ground-station link to the other forwarding links";
     MAV_1_FORWARD: Int32, 1, 0, 1, "forward other systems' messages received on the API link to the other forwarding links";
     MAV_2_FORWARD: Int32, 1, 0, 1, "forward other systems' messages received on the --link links to the other forwarding links";
+    MAV_HB_FORW_EN: Int32, 1, 0, 1, "forward other systems' HEARTBEATs too (between forwarding links)";
     SYS_AUTOSTART: Int32, 12001, 0, 9_999_999, "airframe id (PX4 octo coaxial)";
     SYS_HITL: Int32, 0, 0, 2, "reported for clients";
     CAL_ACC0_ID: Int32, 1_310_988, 0, i32::MAX, "simulated accelerometer id (non-zero = calibrated)";

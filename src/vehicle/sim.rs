@@ -5,7 +5,7 @@
 use super::commander::{Commander, Event, Now, Target, Throttle, View};
 use super::control::Controller;
 use super::ftp::FtpServer;
-use super::params::{self, Params};
+use super::params::{self, Param, Params};
 use super::recorder::Recorder;
 use super::reply::{Client, Reply};
 use super::{outputs, telemetry, Config, VehicleError};
@@ -217,6 +217,7 @@ impl Sim {
             if frame.system_id == self.sender.system_id && frame.component_id == self.sender.component_id {
                 continue; // our own echo (a loop in someone's router)
             }
+            self.forward(link, &frame);
             let Some(inbound) = codec::decode(&frame, self.sender.system_id, self.sender.component_id) else {
                 continue;
             };
@@ -247,6 +248,38 @@ impl Sim {
             }
         }
         self.flush_replies();
+    }
+
+    /// Whether link `link` forwards (MAV_0_FORWARD the ground-station link, MAV_1_FORWARD the API
+    /// link, MAV_2_FORWARD every `--link`).
+    fn forwarding(&self, link: usize) -> bool {
+        let param = match link {
+            0 => Param::MAV_0_FORWARD,
+            1 => Param::MAV_1_FORWARD,
+            _ => Param::MAV_2_FORWARD,
+        };
+        self.commander.params().int(param) == 1
+    }
+
+    /// PX4's forwarding: a frame that arrived on a forwarding link and is not addressed to this
+    /// autopilot alone (target system and component both ours) goes, unchanged, to the peers of
+    /// every other forwarding link; HEARTBEATs only while MAV_HB_FORW_EN is 1.
+    fn forward(&mut self, link: usize, frame: &crate::link::wire::Frame) {
+        if !self.forwarding(link) {
+            return;
+        }
+        let (target_system, target_component) = frame.targets();
+        if target_system == self.sender.system_id && target_component == self.sender.component_id {
+            return;
+        }
+        if frame.message_id == id::HEARTBEAT && self.commander.params().int(Param::MAV_HB_FORW_EN) != 1 {
+            return;
+        }
+        for other in 0..self.links.len() {
+            if other != link && self.forwarding(other) {
+                self.links[other].forward(&frame.raw);
+            }
+        }
     }
 
     /// A MAVLink FTP request: the answers go back to `from`; a finished upload of the parameter
