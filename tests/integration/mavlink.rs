@@ -444,3 +444,20 @@ fn a_flight_log_of_the_vehicle_analysed_against_its_own_airframe_adds_nothing() 
     assert_eq!(json["effects_added"], serde_json::json!([]), "{}", String::from_utf8_lossy(&analysed.stderr));
     assert_eq!(json["refused"], serde_json::json!([]), "{json}");
 }
+
+#[test]
+fn ftp_parameter_file_forwarding_ground_truth_and_actuators() {
+    let speedup = 5.0;
+    let n = instance(13);
+    let link = format!("udpin:127.0.0.1:{}", link_port(n));
+    let v = Vehicle::start(n, speedup, &["--link", &link]);
+    let extra = ["--link-port".to_string(), link_port(n).to_string()];
+    assert_client_passes("pymavlink_ftp_forwarding.py", &v, speedup, &extra, Duration::from_secs(90));
+}
+
+#[test]
+fn px4_flights_takeoff_100_m_offboard_landing_attitude_altitude_mode_rally_arm_disarm_item() {
+    let speedup = 10.0;
+    let v = Vehicle::start(instance(14), speedup, &[]);
+    assert_client_passes("pymavlink_px4_flights.py", &v, speedup, &[], Duration::from_secs(180));
+}

@@ -348,9 +348,30 @@ impl Commander {
     }
 
     /// The mission's landing touched down: the item is reached and the mission complete.
+    /// The items right after it that act on the ground — a COMPONENT_ARM_DISARM disarm (PX4's
+    /// way of ending a mission disarmed), DO_SET_ACTUATOR, DO_CHANGE_SPEED — run now, in order.
     pub(super) fn mission_landed(&mut self, out: &mut Vec<Reply>) {
         if !self.mission_run.reached_sent {
             self.mission_run.reached_sent = true;
+            self.reached(out);
+        }
+        while let Some(next) = self.mission.items.get(self.mission_run.current + 1).map(|i| i.command()) {
+            match next {
+                MissionCommand::ArmDisarm { arm: false, .. } => {
+                    if self.armed {
+                        self.disarm_now(out, "Disarmed by the mission");
+                    }
+                }
+                MissionCommand::ArmDisarm { arm: true, .. } => {}
+                MissionCommand::SetActuators { values } => {
+                    self.set_actuators(values);
+                }
+                MissionCommand::ChangeSpeed { speed_mps } => {
+                    self.cruise_mps = speed_mps.map(|s| s.min(self.p(Param::MPC_XY_VEL_MAX)));
+                }
+                _ => break,
+            }
+            self.mission_run.current += 1;
             self.reached(out);
         }
         self.mission_run.finished = true;
