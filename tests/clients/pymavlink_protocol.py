@@ -86,8 +86,9 @@ for cmd, params in ((512, (148,)), (520, (1,))):
     v = recv("AUTOPILOT_VERSION")
     check(v is not None and v.flight_sw_version != 0, "AUTOPILOT_VERSION after command %d" % cmd)
     caps = v.capabilities
-    want = 4 | 8 | 16 | 128 | 8192  # MISSION_INT, COMMAND_INT, PARAM_ENCODE_BYTEWISE, SET_POSITION_TARGET_LOCAL_NED, MAVLINK2
-    check(caps & want == want and not caps & 32, "capabilities 0x%x: MAVLINK2, MISSION_INT, COMMAND_INT, no FTP" % caps)
+    # MISSION_INT, COMMAND_INT, PARAM_ENCODE_BYTEWISE, FTP, SET_POSITION_TARGET_LOCAL_NED, MAVLINK2
+    want = 4 | 8 | 16 | 32 | 128 | 8192
+    check(caps & want == want, "capabilities 0x%x: MAVLINK2, MISSION_INT, COMMAND_INT, FTP" % caps)
 command(512, 242, expect=0)
 check(recv("HOME_POSITION") is not None, "HOME_POSITION on request")
 command(512, 9999, expect=3)
