@@ -14,7 +14,7 @@ use crate::link::FlightMode;
 use crate::math::{euler_rpy, Vec3};
 use crate::physics::{Model, State, DT_S, MAX_ROTORS};
 use crate::simulation::{SensorMode, SimConfig, Simulation};
-use crate::vehicle::commander::{Commander, Event, Geo, Now, Target, Throttle, View};
+use crate::vehicle::commander::{BatteryView, Commander, EstimateHealth, Event, Geo, Now, Target, Throttle, View};
 use crate::vehicle::control::{CascadeController, Controller};
 use crate::vehicle::params::Params;
 use crate::vehicle::reply::Client;
@@ -193,6 +193,9 @@ pub fn fly_observed(
         on_ground: s.on_ground,
         healthy: s.is_finite(),
         throttle,
+        // A sweep's flights are short: the battery stays full; the sensors are ideal.
+        battery: BatteryView { voltage_v: 16.8, current_a: 0.0, remaining: 1.0, monitor_ok: true },
+        estimate: EstimateHealth { attitude_ok: true, horizontal_ok: true, vertical_ok: true },
     };
     for command in [VehicleCommand::Arm { force: false }, VehicleCommand::MissionStart { first_item: None }] {
         let request = Request::Command(Command::new(command));

@@ -1,12 +1,13 @@
 //! The mission protocol (upload, download, clear) as a pure state machine, and the stored plans:
-//! the mission and the rally points (MAV_MISSION_TYPE_RALLY: safe points a return may go to).
+//! the mission, the rally points (MAV_MISSION_TYPE_RALLY: safe points a return may go to) and the
+//! geofence (MAV_MISSION_TYPE_FENCE: inclusion and exclusion polygons and circles, a return point).
 //! Retry timing: re-request an item after 250 ms (the first after 1500 ms), at most 5 times, then
 //! cancel. The retry clock is passed in (`link_s`, the wall clock:
 //! it paces a conversation with a client that lives in wall time).
 
 use super::reply::{Client, Reply};
 use crate::link::codec::mission::{mission_ack, mission_count, mission_item_int, mission_request_int};
-use crate::link::codec::{MissionItem, MissionResult, MissionType};
+use crate::link::codec::{check_fence_plan, MissionItem, MissionResult, MissionType};
 
 /// Most items accepted in one mission.
 pub const MAX_ITEMS: u16 = 1000;
@@ -35,6 +36,11 @@ pub struct MissionStore {
     /// The rally points (NAV_RALLY_POINT items, and the approach loiters that may follow them).
     pub rally: Vec<MissionItem>,
     pub rally_opaque_id: u32,
+    /// The geofence (NAV_FENCE_* items; a polygon is its run of vertices).
+    pub fence: Vec<MissionItem>,
+    /// Changes with every accepted upload or clear of the fence (the commander rebuilds the fence
+    /// when it changes, as PX4's navigator does).
+    pub fence_opaque_id: u32,
     upload: Option<Upload>,
 }
 
@@ -46,6 +52,8 @@ pub enum Change {
     Replaced,
     /// The rally points were replaced or cleared.
     Rally,
+    /// The fence was replaced or cleared.
+    Fence,
 }
 
 fn target(c: Client) -> (u8, u8) {
@@ -59,6 +67,7 @@ impl MissionStore {
         match mission_type {
             MissionType::Mission => Some((&self.items, self.opaque_id)),
             MissionType::Rally => Some((&self.rally, self.rally_opaque_id)),
+            MissionType::Fence => Some((&self.fence, self.fence_opaque_id)),
             _ => None,
         }
     }
@@ -67,6 +76,7 @@ impl MissionStore {
         match mission_type {
             MissionType::Mission => Some((&mut self.items, &mut self.opaque_id, Change::Replaced)),
             MissionType::Rally => Some((&mut self.rally, &mut self.rally_opaque_id, Change::Rally)),
+            MissionType::Fence => Some((&mut self.fence, &mut self.fence_opaque_id, Change::Fence)),
             _ => None,
         }
     }
@@ -131,7 +141,11 @@ impl MissionStore {
             out.push(Reply::to(client, mission_request_int(expected, kind, target(client))));
             return Change::None;
         }
-        let checked = if kind == MissionType::Rally { item.check_rally() } else { item.check() };
+        let checked = match kind {
+            MissionType::Rally => item.check_rally(),
+            MissionType::Fence => item.check_fence(),
+            _ => item.check(),
+        };
         if let Err(result) = checked {
             self.upload = None;
             out.push(Reply::to(client, mission_ack(result, kind, 0, target(client))));
@@ -144,6 +158,12 @@ impl MissionStore {
         up.last_request_s = link_s;
         if up.items.len() == usize::from(up.count) {
             let up = self.upload.take().expect("upload in progress");
+            if kind == MissionType::Fence {
+                if let Err(result) = check_fence_plan(&up.items) {
+                    out.push(Reply::to(client, mission_ack(result, kind, 0, target(client))));
+                    return Change::None;
+                }
+            }
             let (opaque_id, change) = self.replace(kind, up.items);
             out.push(Reply::to(client, mission_ack(MissionResult::Accepted, kind, opaque_id, target(client))));
             return change;
@@ -187,10 +207,11 @@ impl MissionStore {
     }
 
     /// MISSION_CLEAR_ALL of `mission_type` (All: every stored plan); what changed (the mission
-    /// when All).
+    /// when All: the rally points and the fence are read by their opaque ids).
     pub fn clear(&mut self, client: Client, mission_type: MissionType, out: &mut Vec<Reply>) -> Change {
         let (opaque_id, change) = if mission_type == MissionType::All {
             self.replace(MissionType::Rally, Vec::new());
+            self.replace(MissionType::Fence, Vec::new());
             self.replace(MISSION, Vec::new())
         } else {
             self.replace(mission_type, Vec::new())
@@ -269,7 +290,7 @@ mod tests {
     }
 
     #[test]
-    fn rally_points_are_a_plan_of_their_own_and_fences_are_not_stored() {
+    fn rally_points_are_a_plan_of_their_own() {
         let mut store = MissionStore::default();
         let mut out = Vec::new();
         let rally = MissionType::Rally;
@@ -293,9 +314,95 @@ mod tests {
         out.clear();
         assert_eq!(store.clear(GCS, rally, &mut out), Change::Rally);
         assert!(store.rally.is_empty());
+    }
+
+    /// A fence item of command `id` at (lat, lon)·1e7 with param1 `p1`, frame GLOBAL_INT.
+    fn fence_item(seq: u16, id: u16, p1: f32, lat: i32, lon: i32) -> MissionItem {
+        let mut item = MissionItem::new(seq, MissionCommand::Unsupported(id), 5, lat, lon, 0.0);
+        item.params[0] = p1;
+        item
+    }
+
+    /// Uploads `items` as the fence; the final MISSION_ACK's result and what changed.
+    fn upload_fence(store: &mut MissionStore, items: &[MissionItem]) -> (u8, Change) {
+        let mut out = Vec::new();
+        store.on_count(GCS, items.len() as u16, MissionType::Fence, 0.0, &mut out);
+        let mut change = Change::None;
+        for item in items {
+            out.clear();
+            change = store.on_item(GCS, *item, 0.1, &mut out);
+            if out[0].payload.message_id == 47 {
+                break;
+            }
+        }
+        assert_eq!(out[0].payload.message_id, 47, "the upload ends with MISSION_ACK");
+        assert_eq!(out[0].payload.bytes[3], 1, "for the fence plan");
+        (out[0].payload.bytes[2], change)
+    }
+
+    #[test]
+    fn fences_are_a_plan_of_their_own_checked_item_by_item_and_as_a_whole() {
+        let mut store = MissionStore::default();
+        let (lat, lon) = (473_977_420, 85_455_940);
+        let square: Vec<MissionItem> = (0..4)
+            .map(|k| {
+                fence_item(
+                    k,
+                    5001,
+                    4.0,
+                    lat + [1, 1, -1, -1][k as usize] * 5000,
+                    lon + [-1, 1, 1, -1][k as usize] * 5000,
+                )
+            })
+            .collect();
+        let mut plan = square.clone();
+        plan.push(fence_item(4, 5004, 20.0, lat + 1000, lon));
+        plan.push(fence_item(5, 5000, 0.0, lat, lon));
+        assert_eq!(upload_fence(&mut store, &plan), (MissionResult::Accepted.code(), Change::Fence));
+        assert_eq!((store.fence.len(), store.items.len(), store.rally.len()), (6, 0, 0));
+        let id = store.fence_opaque_id;
+        assert!(id > 0);
+        let mut out = Vec::new();
+        store.on_request_list(GCS, MissionType::Fence, &mut out);
+        assert_eq!(u16::from_le_bytes([out[0].payload.bytes[0], out[0].payload.bytes[1]]), 6);
         out.clear();
-        store.on_count(GCS, 1, MissionType::Fence, 0.4, &mut out);
-        assert_eq!(out[0].payload.bytes[2..4], [MissionResult::Unsupported.code(), 1]);
+        store.on_request(GCS, 4, MissionType::Fence, &mut out);
+        let b = &out[0].payload.bytes;
+        let (p1, command, mission_type) =
+            (f32::from_le_bytes([b[0], b[1], b[2], b[3]]), u16::from_le_bytes([b[30], b[31]]), b[37]);
+        assert_eq!((p1, command, mission_type), (20.0, 5004, 1), "MISSION_ITEM_INT as uploaded");
+
+        // Refused, the stored fence kept: a polygon of two vertices, a count the run does not
+        // keep, a run cut short, a zero radius, a local frame, a mission command.
+        let two: Vec<MissionItem> = (0..2).map(|k| fence_item(k, 5001, 2.0, lat + k as i32, lon)).collect();
+        let mut short = square[..3].to_vec();
+        let mut mixed = square.clone();
+        mixed[2] = fence_item(2, 5002, 4.0, lat, lon);
+        let mut recount = square.clone();
+        recount[1].params[0] = 5.0;
+        short[2].seq = 2;
+        let mut local = fence_item(0, 5003, 10.0, 0, 0);
+        local.frame = 1;
+        for (items, result) in [
+            (two, MissionResult::InvalidParam(1)),
+            (short, MissionResult::InvalidParam(1)),
+            (mixed, MissionResult::InvalidParam(1)),
+            (recount, MissionResult::InvalidParam(1)),
+            (vec![fence_item(0, 5003, 0.0, lat, lon)], MissionResult::InvalidParam(1)),
+            (vec![fence_item(0, 5003, f32::NAN, lat, lon)], MissionResult::InvalidParam(1)),
+            (vec![local], MissionResult::UnsupportedFrame),
+            (vec![waypoint(0)], MissionResult::Unsupported),
+        ] {
+            assert_eq!(upload_fence(&mut store, &items), (result.code(), Change::None), "{items:?}");
+            assert_eq!((store.fence.len(), store.fence_opaque_id), (6, id), "the old fence stays");
+        }
+        out.clear();
+        assert_eq!(store.clear(GCS, MissionType::Fence, &mut out), Change::Fence);
+        assert!(store.fence.is_empty() && store.fence_opaque_id != id);
+        upload_fence(&mut store, &plan);
+        out.clear();
+        store.clear(GCS, MissionType::All, &mut out);
+        assert!(store.fence.is_empty(), "clear all clears the fence too");
     }
 
     #[test]

@@ -93,6 +93,13 @@ parameters! {
     COM_DISARM_PRFLT: Real32, 10.0, -1.0, 20.0, "s: auto-disarm when armed but no takeoff (<= 0: off)";
     COM_DL_LOSS_T: Int32, 10, 5, 300, "s: ground-station heartbeat timeout";
     NAV_DLL_ACT: Int32, 0, 0, 6, "GCS lost action: 0 off, 1 Hold, 2 Return, 3 Land";
+    GF_ACTION: Int32, 2, 0, 5, "geofence breach action: 0 none, 1 warning, 2 Hold where it is, 3 Return, 4 terminate, 5 Land";
+    GF_MAX_HOR_DIST: Real32, 0.0, 0.0, 10000.0, "m: horizontal distance from home the geofence allows (0: no limit)";
+    GF_MAX_VER_DIST: Real32, 0.0, 0.0, 10000.0, "m: height above home the geofence allows (0: no limit)";
+    BAT_LOW_THR: Real32, 0.15, 0.12, 0.5, "charge left (0..1) below which the battery is low: a warning";
+    BAT_CRIT_THR: Real32, 0.07, 0.05, 0.5, "charge left (0..1) below which the battery is critical: COM_LOW_BAT_ACT";
+    BAT_EMERGEN_THR: Real32, 0.05, 0.03, 0.5, "charge left (0..1) below which the battery is at emergency level: COM_LOW_BAT_ACT";
+    COM_LOW_BAT_ACT: Int32, 0, 0, 3, "battery failsafe: 0 warning, 1 Return, 2 Land, 3 Return at critical and Land at emergency";
     NAV_RCL_ACT: Int32, 2, 0, 6, "RC lost action (no RC in SITL; reported for clients)";
     COM_RCL_EXCEPT: Int32, 0, 0, 15, "RC loss exceptions (no RC in SITL; reported for clients)";
     COM_RC_IN_MODE: Int32, 4, 0, 4, "4: no RC input (SITL)";

@@ -2,7 +2,7 @@
 //! autopilot, physics, log, telemetry) and one datagram ([`Sim::on_datagram`]: the link accepts
 //! it, the codec decodes it, and the one dispatch hands each request to whoever answers it).
 
-use super::commander::{Commander, Event, Now, Target, Throttle, View};
+use super::commander::{BatteryView, Commander, EstimateHealth, Event, Now, Target, Throttle, View};
 use super::control::Controller;
 use super::params::{self, Params};
 use super::recorder::Recorder;
@@ -120,6 +120,14 @@ impl Sim {
             on_ground: self.state.on_ground,
             healthy: self.state.is_finite(),
             throttle: Throttle { now: self.throttle, ..self.controller.throttle() },
+            battery: BatteryView {
+                voltage_v: self.commander.battery_v(),
+                current_a: 0.0,
+                remaining: self.commander.battery_remaining_pct() / 100.0,
+                monitor_ok: true,
+            },
+            // The vehicle flies on the true state.
+            estimate: EstimateHealth { attitude_ok: true, horizontal_ok: true, vertical_ok: true },
         }
     }
 

@@ -2,6 +2,7 @@
 //! rates, SET_MESSAGE_INTERVAL), one-off messages (REQUEST_MESSAGE), PING, TIMESYNC, the FTP NAK,
 //! the routing of replies to their peers, and the tlog.
 
+use super::commander::BatteryWarning;
 use super::outputs::OUTPUTS;
 use super::reply::{Client, Dest, Reply};
 use super::sim::Sim;
@@ -10,6 +11,7 @@ use crate::link::codec::{id, CommandResult, Imu, Interval, LinkRequest, Snapshot
 use crate::link::udp::Stream;
 use crate::link::wire::{self, Payload};
 use crate::math::{euler_rpy, Vec3};
+use mavlink::dialects::common::MavBatteryChargeState;
 use std::collections::HashMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -120,6 +122,13 @@ impl Sim {
             prearm_ok: c.armed() || c.prearm(&view).is_ok(),
             battery_v: c.battery_v(),
             battery_remaining_pct: c.battery_remaining_pct().round() as i8,
+            battery_charge_state: match c.battery_warning() {
+                BatteryWarning::None => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK,
+                BatteryWarning::Low => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_LOW,
+                BatteryWarning::Critical => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_CRITICAL,
+                BatteryWarning::Emergency => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_EMERGENCY,
+            },
+            geofence: c.geofence_enabled().then(|| !c.geofence_breached()),
             throttle_pct: (100.0 * speeds.iter().sum::<f64>() / (n as f64 * max)) as u16,
             output_pwm: self
                 .outputs

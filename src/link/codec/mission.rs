@@ -24,6 +24,22 @@ mod cmd {
     pub const DO_SET_ACTUATOR: u16 = 187;
     pub const COMPONENT_ARM_DISARM: u16 = 400;
     pub const NAV_RALLY_POINT: u16 = 5100;
+    pub const NAV_FENCE_RETURN_POINT: u16 = 5000;
+    pub const NAV_FENCE_POLYGON_VERTEX_INCLUSION: u16 = 5001;
+    pub const NAV_FENCE_POLYGON_VERTEX_EXCLUSION: u16 = 5002;
+    pub const NAV_FENCE_CIRCLE_INCLUSION: u16 = 5003;
+    pub const NAV_FENCE_CIRCLE_EXCLUSION: u16 = 5004;
+}
+
+/// What a fence-plan item (MAV_MISSION_TYPE_FENCE) is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FenceItem {
+    /// One vertex of a polygon of `vertex_count` vertices (the polygon's items follow each other).
+    Vertex { inclusion: bool, vertex_count: u16 },
+    /// The centre of a circle.
+    Circle { inclusion: bool, radius_m: f64 },
+    /// Where to go after a breach (stored and sent back; PX4 does not fly to it either).
+    ReturnPoint,
 }
 
 /// Which plan a mission message is about (MAV_MISSION_TYPE).
@@ -358,6 +374,50 @@ impl MissionItem {
         self.command_id == cmd::NAV_RALLY_POINT
     }
 
+    /// What a fence-plan item is (None: not a fence command); param1 is the vertex count or the
+    /// radius, as MAVLink's NAV_FENCE_* commands define it.
+    pub fn fence(&self) -> Option<FenceItem> {
+        let p1 = f64::from(self.params[0]);
+        let vertex = |inclusion| FenceItem::Vertex { inclusion, vertex_count: p1.round().clamp(0.0, 65535.0) as u16 };
+        match self.command_id {
+            cmd::NAV_FENCE_POLYGON_VERTEX_INCLUSION => Some(vertex(true)),
+            cmd::NAV_FENCE_POLYGON_VERTEX_EXCLUSION => Some(vertex(false)),
+            cmd::NAV_FENCE_CIRCLE_INCLUSION => Some(FenceItem::Circle { inclusion: true, radius_m: p1 }),
+            cmd::NAV_FENCE_CIRCLE_EXCLUSION => Some(FenceItem::Circle { inclusion: false, radius_m: p1 }),
+            cmd::NAV_FENCE_RETURN_POINT => Some(FenceItem::ReturnPoint),
+            _ => None,
+        }
+    }
+
+    /// Latitude and longitude, degrees.
+    pub fn lat_lon_deg(&self) -> (f64, f64) {
+        (f64::from(self.x) * 1e-7, f64::from(self.y) * 1e-7)
+    }
+
+    /// Why a fence-plan item is refused at upload: a NAV_FENCE_* command, in a global frame, at a
+    /// sane position, with a whole vertex count of at least 3 or a finite radius above 0 in param1.
+    pub fn check_fence(&self) -> Result<(), MissionResult> {
+        let Some(fence) = self.fence() else { return Err(MissionResult::Unsupported) };
+        if !is_global_frame(self.frame) {
+            return Err(MissionResult::UnsupportedFrame);
+        }
+        let sane_ll =
+            (-900_000_000..=900_000_000).contains(&self.x) && (-1_800_000_000..=1_800_000_000).contains(&self.y);
+        if !sane_ll {
+            return Err(MissionResult::Invalid);
+        }
+        let p1 = self.params[0];
+        let bad_param1 = match fence {
+            FenceItem::Vertex { .. } => !(p1.is_finite() && p1 >= 3.0 && p1.fract() == 0.0 && p1 <= 1000.0),
+            FenceItem::Circle { radius_m, .. } => !(radius_m.is_finite() && radius_m > 0.0),
+            FenceItem::ReturnPoint => false,
+        };
+        if bad_param1 {
+            return Err(MissionResult::InvalidParam(1));
+        }
+        Ok(())
+    }
+
     /// MISSION_ITEM_INT or MISSION_ITEM payload bytes (zero-filled to 38), already checked to be
     /// addressed to us.
     pub(super) fn from_payload(p: &[u8], int: bool) -> Self {
@@ -381,6 +441,29 @@ impl MissionItem {
             mission_type: MissionType::from_wire(p[37]),
         }
     }
+}
+
+/// Why a whole fence plan is refused once its last item arrived: each polygon is a run of exactly
+/// its vertex count of vertices of one kind, every vertex of the run giving that count
+/// (MAV_MISSION_INVALID_PARAM1 otherwise, as the count is param1).
+pub fn check_fence_plan(items: &[MissionItem]) -> Result<(), MissionResult> {
+    let mut i = 0;
+    while i < items.len() {
+        match items[i].fence() {
+            Some(FenceItem::Vertex { inclusion, vertex_count }) => {
+                let n = usize::from(vertex_count);
+                let run = items.get(i..i + n).ok_or(MissionResult::InvalidParam(1))?;
+                let same = |item: &MissionItem| item.fence() == Some(FenceItem::Vertex { inclusion, vertex_count });
+                if !run.iter().all(same) {
+                    return Err(MissionResult::InvalidParam(1));
+                }
+                i += n;
+            }
+            Some(_) => i += 1,
+            None => return Err(MissionResult::Unsupported),
+        }
+    }
+    Ok(())
 }
 
 /// A mission-protocol message to the vehicle.

@@ -20,7 +20,9 @@ pub mod offboard;
 pub mod telemetry;
 
 pub use command::{Altitude, Command, CommandResult, HomeRequest, Horizontal, Interval, VehicleCommand};
-pub use mission::{ItemPosition, MissionCommand, MissionItem, MissionMessage, MissionResult, MissionType};
+pub use mission::{
+    check_fence_plan, FenceItem, ItemPosition, MissionCommand, MissionItem, MissionMessage, MissionResult, MissionType,
+};
 pub use offboard::{AttitudeSetpointIn, AttitudeTargetIn, OffboardSetpoint, PositionTarget, SetpointFrame};
 pub use telemetry::{Imu, PositionTargetOut, Snapshot, Truth};
 

@@ -37,6 +37,10 @@ pub struct Snapshot {
     pub prearm_ok: bool,
     pub battery_v: f64,
     pub battery_remaining_pct: i8,
+    /// PX4's battery warning level (BATTERY_STATUS; SYS_STATUS's battery health from critical on).
+    pub battery_charge_state: MavBatteryChargeState,
+    /// A geofence in force: Some(inside it) (SYS_STATUS's geofence bits).
+    pub geofence: Option<bool>,
     /// Throttle 0..100 (mean rotor speed over the maximum).
     pub throttle_pct: u16,
     /// The PWM outputs, µs (0 = disabled): the eight main outputs, then one per rotor beyond
@@ -132,10 +136,11 @@ fn mav_type(rotor_count: usize) -> MavType {
 /// `flight_sw_version`: 1.15.0 official, PX4's encoding (major<<24 | minor<<16 | patch<<8 | type).
 pub const FLIGHT_SW_VERSION: u32 = (1 << 24) | (15 << 16) | 0xFF;
 
-/// The capability bits the vehicle honours: no fence, no global position setpoints.
+/// The capability bits the vehicle honours: no global position setpoints.
 pub fn capabilities() -> MavProtocolCapability {
     MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
@@ -172,7 +177,16 @@ pub fn stream_payload(message_id: u32, s: &Snapshot) -> Option<Payload> {
             if s.prearm_ok {
                 health |= MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
             }
-            let present = SENSORS | MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
+            if s.battery_charge_state as u32 >= MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_CRITICAL as u32 {
+                health &= !MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_BATTERY;
+            }
+            let mut present = SENSORS | MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
+            if let Some(inside) = s.geofence {
+                present |= MavSysStatusSensor::MAV_SYS_STATUS_GEOFENCE;
+                if inside {
+                    health |= MavSysStatusSensor::MAV_SYS_STATUS_GEOFENCE;
+                }
+            }
             MavMessage::SYS_STATUS(SYS_STATUS_DATA {
                 onboard_control_sensors_present: present,
                 onboard_control_sensors_enabled: present,
@@ -330,7 +344,7 @@ pub fn stream_payload(message_id: u32, s: &Snapshot) -> Option<Payload> {
                 mavtype: MavBatteryType::MAV_BATTERY_TYPE_LIPO,
                 battery_remaining: s.battery_remaining_pct,
                 time_remaining: 0,
-                charge_state: MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK,
+                charge_state: s.battery_charge_state,
                 voltages_ext: [0; 4],
                 mode: MavBatteryMode::MAV_BATTERY_MODE_UNKNOWN,
                 fault_bitmask: MavBatteryFault::empty(),

@@ -18,7 +18,10 @@ impl Commander {
         if !view.on_ground {
             return Err("not landed".into());
         }
-        Ok(())
+        if !view.battery.monitor_ok {
+            return Err("battery unhealthy".into());
+        }
+        self.fence_prearm(view)
     }
 
     pub(super) fn arm(&mut self, now: Now, view: &View, force: bool, out: &mut Vec<super::Reply>) -> CommandResult {

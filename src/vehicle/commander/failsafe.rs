@@ -58,7 +58,7 @@ impl Commander {
     }
 
     /// A failsafe's mode, entered at once (no checks: it is the way out).
-    fn failsafe_to(&mut self, now: Now, mode: FlightMode, view: &View, out: &mut Vec<Reply>) {
+    pub(super) fn failsafe_to(&mut self, now: Now, mode: FlightMode, view: &View, out: &mut Vec<Reply>) {
         self.switch_to(mode);
         self.enter_mode(now, mode, view, out);
     }

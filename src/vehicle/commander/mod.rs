@@ -13,6 +13,9 @@
 //! - `sticks`: Position and Altitude mode flown from MANUAL_CONTROL;
 //! - `follow`: Follow Me, from FOLLOW_TARGET reports;
 //! - `failsafe`: offboard loss and ground-station (data link) loss;
+//! - `geofence`: the uploaded fence and the distance limits from home, and the breach action;
+//! - `battery_failsafe`: the battery's warning levels and their failsafe actions;
+//! - `position_loss`: the fallback when the horizontal position estimate goes (a GPS failure);
 //! - `landing`: landing and takeoff detection, auto-disarm, the landed state;
 //! - `battery`: the simulated battery's charge;
 //! - `actuators`: actuator set 1 (DO_SET_ACTUATOR).
@@ -23,17 +26,21 @@
 mod actuators;
 mod arming;
 mod battery;
+mod battery_failsafe;
 mod failsafe;
 mod follow;
 pub mod geo;
+mod geofence;
 mod landing;
 mod mission_run;
 mod modes;
 mod navigation;
 mod offboard;
+mod position_loss;
 mod return_to_launch;
 mod sticks;
 
+pub use battery_failsafe::BatteryWarning;
 pub use geo::Geo;
 
 use super::mission::MissionStore;
@@ -78,6 +85,31 @@ pub struct View {
     pub healthy: bool,
     /// The autopilot's collective throttle.
     pub throttle: Throttle,
+    /// The flight battery.
+    pub battery: BatteryView,
+    /// What the estimator trusts.
+    pub estimate: EstimateHealth,
+}
+
+/// The flight battery as the commander reads it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BatteryView {
+    pub voltage_v: f64,
+    pub current_a: f64,
+    /// Charge left, 0..1.
+    pub remaining: f64,
+    /// The battery monitor reports (false: it failed).
+    pub monitor_ok: bool,
+}
+
+/// Which parts of the state estimate can be flown on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimateHealth {
+    pub attitude_ok: bool,
+    /// Horizontal position and velocity (GPS).
+    pub horizontal_ok: bool,
+    /// Altitude and climb rate.
+    pub vertical_ok: bool,
 }
 
 /// The autopilot's collective throttle as the land detector reads it: normalized motor commands
@@ -166,6 +198,9 @@ pub struct Commander {
     /// The target of the last tick (the land detector reads what was commanded).
     last_target: Target,
     battery: battery::Battery,
+    battery_failsafe: battery_failsafe::BatteryFailsafe,
+    geofence: geofence::Geofence,
+    position_loss: position_loss::PositionLoss,
     actuators: actuators::Actuators,
     events: Vec<Event>,
 }
@@ -193,6 +228,9 @@ impl Commander {
             landing: landing::Landing::default(),
             last_target: Target::Off,
             battery: battery::Battery::default(),
+            battery_failsafe: battery_failsafe::BatteryFailsafe::default(),
+            geofence: geofence::Geofence::default(),
+            position_loss: position_loss::PositionLoss::default(),
             actuators: actuators::Actuators::default(),
             events: Vec::new(),
         }
@@ -338,6 +376,8 @@ impl Commander {
     pub fn tick(&mut self, now: Now, dt_s: f64, view: &View, out: &mut Vec<Reply>) -> Tick {
         self.mission.tick(now.link_s, out);
         self.drain_battery(now);
+        self.geofence_tick(now, view, out);
+        self.battery_failsafe_tick(now, view, out);
         let target = self.target(now, dt_s, view, out);
         self.last_target = target;
         Tick { target, events: std::mem::take(&mut self.events) }
@@ -345,12 +385,17 @@ impl Commander {
 
     fn target(&mut self, now: Now, dt_s: f64, view: &View, out: &mut Vec<Reply>) -> Target {
         if !self.armed {
+            self.position_loss_reset(view);
             return Target::Off;
         }
         self.failsafes(now, view, out);
+        self.position_loss_tick(now, view, out);
         self.landing_detection(now, dt_s, view, out);
         if !self.armed {
             return Target::Off;
+        }
+        if let Some(target) = self.position_loss_target(view) {
+            return target;
         }
         if self.mode == FlightMode::Mission {
             self.mission_tick(now, view, out);
@@ -371,5 +416,7 @@ fn text(severity: MavSeverity, s: &str) -> Reply {
     Reply::all(statustext(severity, s))
 }
 
+#[cfg(test)]
+mod failsafe_tests;
 #[cfg(test)]
 mod tests;

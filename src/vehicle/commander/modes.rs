@@ -21,6 +21,13 @@ impl Commander {
                 out.push(text(MavSeverity::MAV_SEVERITY_CRITICAL, "Switching to Offboard denied: no setpoints"));
                 CommandResult::TemporarilyRejected
             }
+            _ if !self.position_allows(mode, view) => {
+                out.push(text(
+                    MavSeverity::MAV_SEVERITY_CRITICAL,
+                    &format!("Switching to {} denied: no position", mode.name()),
+                ));
+                CommandResult::TemporarilyRejected
+            }
             FlightMode::Mission if self.mission.items.is_empty() => {
                 out.push(text(MavSeverity::MAV_SEVERITY_CRITICAL, "Switching to Mission denied: no mission"));
                 CommandResult::Denied
@@ -40,6 +47,13 @@ impl Commander {
         view: &View,
         out: &mut Vec<Reply>,
     ) -> CommandResult {
+        if !self.position_allows(mode, view) {
+            out.push(text(
+                MavSeverity::MAV_SEVERITY_CRITICAL,
+                &format!("Switching to {} denied: no position", mode.name()),
+            ));
+            return CommandResult::TemporarilyRejected;
+        }
         self.set_mode(now, mode, view, out);
         CommandResult::Accepted
     }

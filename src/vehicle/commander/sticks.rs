@@ -48,6 +48,11 @@ impl Commander {
         }
     }
 
+    /// A pilot's sticks came within STICK_TIMEOUT_S.
+    pub(super) fn sticks_fresh(&self, now: Now) -> bool {
+        self.sticks.latest.is_some_and(|(t, _)| now.sim_s - t <= STICK_TIMEOUT_S)
+    }
+
     /// Yaw rate at full yaw stick, rad/s.
     fn stick_yaw_rate_max(&self) -> f64 {
         self.p(Param::MPC_MAN_Y_MAX).to_radians()

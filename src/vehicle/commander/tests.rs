@@ -9,17 +9,17 @@ use crate::link::PeerId;
 use crate::vehicle::reply::Dest;
 use mavlink::dialects::common::{MavLandedState, MissionState};
 
-const GCS: Client = Client { peer: PeerId { link: 0, peer: 0 }, sysid: 255, compid: 190 };
+pub(super) const GCS: Client = Client { peer: PeerId { link: 0, peer: 0 }, sysid: 255, compid: 190 };
 
-fn commander() -> Commander {
+pub(super) fn commander() -> Commander {
     Commander::new(Params::new(1, Vec::new()), Geo::PX4_DEFAULT)
 }
 
 /// Idle throttle on the ground, hover throttle in the air (the land detector's view).
-const IDLE: Throttle = Throttle { now: 0.15, hover: 0.5, min: 0.3 };
-const HOVER: Throttle = Throttle { now: 0.5, ..IDLE };
+pub(super) const IDLE: Throttle = Throttle { now: 0.15, hover: 0.5, min: 0.3 };
+pub(super) const HOVER: Throttle = Throttle { now: 0.5, ..IDLE };
 
-fn ground() -> View {
+pub(super) fn ground() -> View {
     View {
         p_n_m: Vec3::new(0.0, 0.0, -0.1),
         v_n_mps: Vec3::zeros(),
@@ -28,10 +28,12 @@ fn ground() -> View {
         on_ground: true,
         healthy: true,
         throttle: IDLE,
+        battery: BatteryView { voltage_v: 16.8, current_a: 0.0, remaining: 1.0, monitor_ok: true },
+        estimate: EstimateHealth { attitude_ok: true, horizontal_ok: true, vertical_ok: true },
     }
 }
 
-fn air(z: f64) -> View {
+pub(super) fn air(z: f64) -> View {
     View { p_n_m: Vec3::new(0.0, 0.0, z), on_ground: false, throttle: HOVER, ..ground() }
 }
 
@@ -45,7 +47,7 @@ const RESULTS: [CommandResult; 6] = [
 ];
 
 /// Sends `command`, checks that exactly one ACK goes back to the sender, returns its result.
-fn send(c: &mut Commander, t: f64, command: Command, view: &View) -> (CommandResult, Vec<Event>) {
+pub(super) fn send(c: &mut Commander, t: f64, command: Command, view: &View) -> (CommandResult, Vec<Event>) {
     let mut out = Vec::new();
     let events = c.handle(Now::at(t), GCS, Request::Command(command), view, &mut out);
     let acks: Vec<&Reply> = out.iter().filter(|r| r.payload.message_id == id::COMMAND_ACK).collect();
@@ -55,21 +57,21 @@ fn send(c: &mut Commander, t: f64, command: Command, view: &View) -> (CommandRes
     (RESULTS.into_iter().find(|r| r.code() == code).expect("a known result"), events)
 }
 
-fn cmd(c: &mut Commander, t: f64, command: VehicleCommand, view: &View) -> CommandResult {
+pub(super) fn cmd(c: &mut Commander, t: f64, command: VehicleCommand, view: &View) -> CommandResult {
     send(c, t, Command::new(command), view).0
 }
 
-fn arm(c: &mut Commander, t: f64, view: &View) -> CommandResult {
+pub(super) fn arm(c: &mut Commander, t: f64, view: &View) -> CommandResult {
     cmd(c, t, VehicleCommand::Arm { force: false }, view)
 }
 
-const TAKEOFF: VehicleCommand = VehicleCommand::Takeoff { altitude: None, yaw_deg: None };
+pub(super) const TAKEOFF: VehicleCommand = VehicleCommand::Takeoff { altitude: None, yaw_deg: None };
 
-fn tick(c: &mut Commander, t: f64, dt: f64, view: &View, out: &mut Vec<Reply>) -> Target {
+pub(super) fn tick(c: &mut Commander, t: f64, dt: f64, view: &View, out: &mut Vec<Reply>) -> Target {
     c.tick(Now::at(t), dt, view, out).target
 }
 
-fn texts(out: &[Reply]) -> String {
+pub(super) fn texts(out: &[Reply]) -> String {
     out.iter()
         .filter(|r| r.payload.message_id == id::STATUSTEXT)
         .map(|r| String::from_utf8_lossy(&r.payload.bytes[1..]).into_owned())
@@ -241,7 +243,7 @@ fn gcs_loss_triggers_nav_dll_act_only_when_enabled() {
 }
 
 /// A vehicle that is wherever the target puts it (no dynamics): the commander's sequencing alone.
-fn fly_ideal(c: &mut Commander, seconds: f64, view: &mut View, out: &mut Vec<Reply>, t: &mut f64) {
+pub(super) fn fly_ideal(c: &mut Commander, seconds: f64, view: &mut View, out: &mut Vec<Reply>, t: &mut f64) {
     let dt = 0.02;
     let end = *t + seconds;
     while *t < end && c.armed {
