@@ -444,3 +444,17 @@ fn a_flight_log_of_the_vehicle_analysed_against_its_own_airframe_adds_nothing() 
     assert_eq!(json["effects_added"], serde_json::json!([]), "{}", String::from_utf8_lossy(&analysed.stderr));
     assert_eq!(json["refused"], serde_json::json!([]), "{json}");
 }
+
+#[test]
+fn mavsdk_geofence_upload_download_and_a_breach_returns() {
+    let speedup = 10.0;
+    let v = Vehicle::start(instance(60), speedup, &[]);
+    assert_client_passes("mavsdk_geofence.py", &v, speedup, &[], Duration::from_secs(90));
+}
+
+#[test]
+fn pymavlink_fence_protocol_and_distance_limits_hold_and_land() {
+    let speedup = 5.0;
+    let v = Vehicle::start(instance(61), speedup, &[]);
+    assert_client_passes("pymavlink_geofence.py", &v, speedup, &[], Duration::from_secs(90));
+}
