@@ -21,14 +21,19 @@ system = sdk.first_autopilot(10.0)
 if system is None:
     fail("no autopilot discovered in 10 s")
 telemetry, action, geofence, param = Telemetry(system), Action(system), Geofence(system), Param(system)
-texts, lock = [], threading.Lock()
+# Each STATUSTEXT with the position last reported before it.
+texts, lock, last = [], threading.Lock(), {"pos": None}
+def on_position(p, _):
+    with lock:
+        last["pos"] = p
 def on_text(t, _):
     with lock:
-        texts.append(t.text)
+        texts.append((t.text, last["pos"]))
+telemetry.subscribe_position(on_position)
 telemetry.subscribe_status_text(on_text)
 def said(s):
     with lock:
-        return any(s in t for t in texts)
+        return next((p for t, p in texts if s in t), None)
 
 wait_for(lambda: telemetry.health().is_home_position_ok and telemetry.health().is_armable, 10.0, "home and armable")
 home = telemetry.home()
@@ -68,13 +73,12 @@ wait_for(lambda: telemetry.in_air() and telemetry.position().relative_altitude_m
 target = at(25, 0)
 action.goto_location(target.latitude_deg, target.longitude_deg, alt0 + 5.0, 0.0)
 wait_for(lambda: telemetry.flight_mode() == FlightMode.RETURN_TO_LAUNCH, sim(30.0), "Return on the fence breach")
-def north_m():
-    return (telemetry.position().latitude_deg - lat0) / M_LAT
-n = north_m()
-check(19.0 < n < 22.0, "breached entering the exclusion polygon (20 m north): at %.1f m" % n)
 wait_for(lambda: said("Geofence violated") and said("Geofence breached: switching to Return"), 5.0,
          "STATUSTEXT 'Geofence violated', 'Geofence breached: switching to Return'")
 check(True, "STATUSTEXT: Geofence violated / Geofence breached: switching to Return")
+# At 5 m/s, checked every 200 ms: at most 1 m in, plus the position stream's period.
+n = (said("Geofence violated").latitude_deg - lat0) / M_LAT
+check(19.5 < n < 21.5, "breached entering the exclusion polygon (20 m north): at %.1f m" % n)
 wait_for(lambda: not telemetry.armed(), sim(90.0), "returned, landed and disarmed")
 p = telemetry.position()
 d = math.hypot((p.latitude_deg - lat0) / M_LAT, (p.longitude_deg - lon0) / M_LON)
