@@ -461,3 +461,17 @@ fn px4_flights_takeoff_100_m_offboard_landing_attitude_altitude_mode_rally_arm_d
     let v = Vehicle::start(instance(14), speedup, &[]);
     assert_client_passes("pymavlink_px4_flights.py", &v, speedup, &[], Duration::from_secs(180));
 }
+
+#[test]
+fn mavsdk_geofence_upload_download_and_a_breach_returns() {
+    let speedup = 10.0;
+    let v = Vehicle::start(instance(60), speedup, &[]);
+    assert_client_passes("mavsdk_geofence.py", &v, speedup, &[], Duration::from_secs(90));
+}
+
+#[test]
+fn pymavlink_fence_protocol_and_distance_limits_hold_and_land() {
+    let speedup = 5.0;
+    let v = Vehicle::start(instance(61), speedup, &[]);
+    assert_client_passes("pymavlink_geofence.py", &v, speedup, &[], Duration::from_secs(90));
+}
