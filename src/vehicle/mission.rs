@@ -151,7 +151,7 @@ impl MissionStore {
             out.push(Reply::to(client, mission_ack(result, kind, 0, target(client))));
             return Change::None;
         }
-        let mut item = item;
+        let mut item = if kind == MissionType::Fence { item.fence_normalized() } else { item };
         item.mission_type = kind;
         up.items.push(item);
         up.retries = 0;

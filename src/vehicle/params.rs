@@ -89,6 +89,7 @@ parameters! {
     RTL_APPR_FORCE: Int32, 0, 0, 1, "reported for clients: no rally point has a VTOL approach";
     COM_OF_LOSS_T: Real32, 1.0, 0.0, 60.0, "s: offboard setpoint timeout";
     COM_OBL_RC_ACT: Int32, 5, 0, 7, "offboard loss action: 3 Return, 4 Land, otherwise Hold (no RC)";
+    COM_FAIL_ACT_T: Real32, 0.0, 0.0, 0.0, "s: Hold before a failsafe action; the vehicle acts at once (only 0; PX4's default is 5)";
     COM_DISARM_LAND: Real32, 2.0, -1.0, 20.0, "s: auto-disarm after landing (<= 0: off)";
     COM_DISARM_PRFLT: Real32, 10.0, -1.0, 20.0, "s: auto-disarm when armed but no takeoff (<= 0: off)";
     COM_DL_LOSS_T: Int32, 10, 5, 300, "s: ground-station heartbeat timeout";

@@ -18,7 +18,7 @@ use std::io::{BufWriter, Write};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 /// Default stream rates, Hz of simulated time (PX4's set, at lower rates).
-pub const DEFAULT_RATES_HZ: [(u32, f64); 14] = [
+pub const DEFAULT_RATES_HZ: [(u32, f64); 15] = [
     (id::HEARTBEAT, 1.0),
     (id::SYS_STATUS, 2.0),
     (id::SYSTEM_TIME, 1.0),
@@ -31,6 +31,7 @@ pub const DEFAULT_RATES_HZ: [(u32, f64); 14] = [
     (id::MISSION_CURRENT, 1.0),
     (id::VFR_HUD, 4.0),
     (id::POSITION_TARGET_LOCAL_NED, 5.0),
+    (id::POSITION_TARGET_GLOBAL_INT, 5.0),
     (id::BATTERY_STATUS, 1.0),
     (id::EXTENDED_SYS_STATE, 2.0),
 ];

@@ -389,13 +389,23 @@ impl MissionItem {
         }
     }
 
+    /// The item as the fence plan keeps it: a polygon vertex's count rounded to the whole number
+    /// it stands for.
+    pub fn fence_normalized(mut self) -> Self {
+        if matches!(self.fence(), Some(FenceItem::Vertex { .. })) {
+            self.params[0] = self.params[0].round();
+        }
+        self
+    }
+
     /// Latitude and longitude, degrees.
     pub fn lat_lon_deg(&self) -> (f64, f64) {
         (f64::from(self.x) * 1e-7, f64::from(self.y) * 1e-7)
     }
 
     /// Why a fence-plan item is refused at upload: a NAV_FENCE_* command, in a global frame, at a
-    /// sane position, with a whole vertex count of at least 3 or a finite radius above 0 in param1.
+    /// sane position, with a vertex count of at least 3 (rounded) or a finite radius above 0 in
+    /// param1.
     pub fn check_fence(&self) -> Result<(), MissionResult> {
         let Some(fence) = self.fence() else { return Err(MissionResult::Unsupported) };
         if !is_global_frame(self.frame) {
@@ -408,7 +418,8 @@ impl MissionItem {
         }
         let p1 = self.params[0];
         let bad_param1 = match fence {
-            FenceItem::Vertex { .. } => !(p1.is_finite() && p1 >= 3.0 && p1.fract() == 0.0 && p1 <= 1000.0),
+            // PX4 rounds the count to the nearest whole number (2.5 and 3.4 are 3).
+            FenceItem::Vertex { .. } => !(p1.is_finite() && p1.round() >= 3.0 && p1.round() <= 1000.0),
             FenceItem::Circle { radius_m, .. } => !(radius_m.is_finite() && radius_m > 0.0),
             FenceItem::ReturnPoint => false,
         };

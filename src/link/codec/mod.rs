@@ -59,6 +59,7 @@ pub mod id {
     pub const COMMAND_LONG: u32 = 76;
     pub const COMMAND_ACK: u32 = 77;
     pub const POSITION_TARGET_LOCAL_NED: u32 = 85;
+    pub const POSITION_TARGET_GLOBAL_INT: u32 = 87;
     pub const HIL_STATE_QUATERNION: u32 = 115;
     pub const BATTERY_STATUS: u32 = 147;
     pub const AUTOPILOT_VERSION: u32 = 148;
@@ -68,7 +69,7 @@ pub mod id {
     pub const PROTOCOL_VERSION: u32 = 300;
     pub const ACTUATOR_OUTPUT_STATUS: u32 = 375;
     /// Every id `telemetry::stream_payload` can build from a snapshot.
-    pub const STREAMABLE: [u32; 19] = [
+    pub const STREAMABLE: [u32; 20] = [
         HEARTBEAT,
         SYS_STATUS,
         SYSTEM_TIME,
@@ -81,6 +82,7 @@ pub mod id {
         MISSION_CURRENT,
         VFR_HUD,
         POSITION_TARGET_LOCAL_NED,
+        POSITION_TARGET_GLOBAL_INT,
         BATTERY_STATUS,
         AUTOPILOT_VERSION,
         HOME_POSITION,

@@ -85,7 +85,11 @@ pub struct Imu {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PositionTargetOut {
     pub type_mask: u16,
+    /// Where the controller is steered now (POSITION_TARGET_LOCAL_NED: the smoothed setpoint).
     pub p_n_m: Vec3,
+    /// Where the manoeuvre ends (POSITION_TARGET_GLOBAL_INT, as PX4's navigator setpoint: the
+    /// go-to target, the Hold's loiter centre).
+    pub goal_n_m: Vec3,
     pub v_n_mps: Vec3,
     pub yaw_rad: f64,
     pub yaw_rate_radps: f64,
@@ -149,6 +153,9 @@ pub fn capabilities() -> MavProtocolCapability {
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_FTP
 }
+
+/// The flat-earth radius of the vehicle's geodesy.
+const EARTH_RADIUS_M: f64 = 6_371_000.0;
 
 fn lat_lon_e7(deg: f64) -> i32 {
     (deg * 1e7).round() as i32
@@ -328,6 +335,27 @@ pub fn stream_payload(message_id: u32, s: &Snapshot) -> Option<Payload> {
                 yaw_rate: f(target.yaw_rate_radps),
                 type_mask: PositionTargetTypemask::from_bits_retain(target.type_mask),
                 coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+                ..Default::default()
+            })
+        }
+        id::POSITION_TARGET_GLOBAL_INT => {
+            let target = s.target?;
+            // The local frame's flat-earth geodesy, taken from home (known in both frames).
+            let d = target.goal_n_m - s.home_p_n_m;
+            if !d.iter().all(|c| c.is_finite()) {
+                return None;
+            }
+            let lat = s.home_lat_deg + (d.x / EARTH_RADIUS_M).to_degrees();
+            let lon = s.home_lon_deg + (d.y / (EARTH_RADIUS_M * s.home_lat_deg.to_radians().cos())).to_degrees();
+            MavMessage::POSITION_TARGET_GLOBAL_INT(POSITION_TARGET_GLOBAL_INT_DATA {
+                time_boot_ms: t,
+                lat_int: lat_lon_e7(lat),
+                lon_int: lat_lon_e7(lon),
+                alt: f(s.home_alt_amsl_m - d.z),
+                yaw: f(target.yaw_rad),
+                yaw_rate: f(target.yaw_rate_radps),
+                type_mask: PositionTargetTypemask::from_bits_retain(target.type_mask | 0b111_111_000),
+                coordinate_frame: MavFrame::MAV_FRAME_GLOBAL_INT,
                 ..Default::default()
             })
         }

@@ -24,6 +24,7 @@ impl Commander {
         self.fence_prearm(view)
     }
 
+    /// Arming; a refusal by the pre-arm checks is TEMPORARILY_REJECTED, as PX4 answers.
     pub(super) fn arm(&mut self, now: Now, view: &View, force: bool, out: &mut Vec<super::Reply>) -> CommandResult {
         if self.armed {
             return CommandResult::Accepted;
@@ -31,15 +32,15 @@ impl Commander {
         if !force {
             if let Err(why) = self.prearm(view) {
                 out.push(text(MavSeverity::MAV_SEVERITY_CRITICAL, &format!("Arming denied: {why}")));
-                return CommandResult::Denied;
+                return CommandResult::TemporarilyRejected;
             }
             if self.mode == FlightMode::Mission && self.mission.items.is_empty() {
                 out.push(text(MavSeverity::MAV_SEVERITY_CRITICAL, "Arming denied: no valid mission"));
-                return CommandResult::Denied;
+                return CommandResult::TemporarilyRejected;
             }
             if self.mode == FlightMode::Offboard && !self.offboard_fresh(now) {
                 out.push(text(MavSeverity::MAV_SEVERITY_CRITICAL, "Arming denied: no offboard signal"));
-                return CommandResult::Denied;
+                return CommandResult::TemporarilyRejected;
             }
         }
         self.armed = true;

@@ -138,7 +138,7 @@ fn areas_that_exclude_home_are_dropped_and_arming_outside_the_fence_is_denied() 
     tick(&mut c, 0.1, 0.01, &ground(), &mut out);
     let outside = View { p_n_m: Vec3::new(20.0, 0.0, -0.1), ..ground() };
     assert_eq!(c.prearm(&outside), Err("vehicle outside geofence".to_string()));
-    assert_eq!(arm(&mut c, 0.2, &outside), CommandResult::Denied);
+    assert_eq!(arm(&mut c, 0.2, &outside), CommandResult::TemporarilyRejected);
     assert_eq!(arm(&mut c, 0.3, &ground()), CommandResult::Accepted);
 }
 

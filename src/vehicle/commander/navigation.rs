@@ -290,6 +290,7 @@ impl Commander {
                 Some(PositionTargetOut {
                     type_mask: POSITION_YAW_MASK,
                     p_n_m: approach.carrot_n_m,
+                    goal_n_m: approach.goal_n_m,
                     v_n_mps: Vec3::zeros(),
                     yaw_rad,
                     yaw_rate_radps: 0.0,

@@ -143,6 +143,7 @@ impl Commander {
             Some(PositionTargetOut {
                 type_mask,
                 p_n_m: p_n_m.unwrap_or(Vec3::repeat(f64::NAN)),
+                goal_n_m: p_n_m.unwrap_or(Vec3::repeat(f64::NAN)),
                 v_n_mps: v_n_mps.unwrap_or(Vec3::repeat(f64::NAN)),
                 yaw_rad: yaw,
                 yaw_rate_radps: rate,

@@ -128,7 +128,7 @@ fn a_takeoff_altitude_is_read_in_its_frame() {
 #[test]
 fn disarm_in_the_air_needs_force_and_arming_in_the_air_is_denied() {
     let mut c = commander();
-    assert_eq!(arm(&mut c, 0.0, &air(-5.0)), CommandResult::Denied, "pre-arm: not landed");
+    assert_eq!(arm(&mut c, 0.0, &air(-5.0)), CommandResult::TemporarilyRejected, "pre-arm: not landed");
     assert_eq!(arm(&mut c, 0.0, &ground()), CommandResult::Accepted);
     assert_eq!(arm(&mut c, 0.1, &ground()), CommandResult::Accepted, "idempotent");
     assert_eq!(cmd(&mut c, 0.2, VehicleCommand::Disarm { force: false }, &air(-3.0)), CommandResult::Denied);
@@ -456,7 +456,7 @@ fn termination_stops_the_rotors_and_arming_then_needs_force() {
     let tick = c.tick(Now::at(0.6), 0.01, &ground(), &mut out);
     assert_eq!(tick.target, Target::Off);
     assert_eq!(tick.events, [Event::Disarmed, Event::Terminated]);
-    assert_eq!(arm(&mut c, 1.0, &ground()), CommandResult::Denied, "pre-arm: flight terminated");
+    assert_eq!(arm(&mut c, 1.0, &ground()), CommandResult::TemporarilyRejected, "pre-arm: flight terminated");
     assert_eq!(cmd(&mut c, 1.1, VehicleCommand::Arm { force: true }, &ground()), CommandResult::Accepted);
 }
 
