@@ -193,9 +193,8 @@ pub fn fly_observed(
         on_ground: s.on_ground,
         healthy: s.is_finite(),
         throttle,
-        // A sweep's flights are short: the battery stays full; the sensors are ideal.
-        battery: BatteryView { voltage_v: 16.8, current_a: 0.0, remaining: 1.0, monitor_ok: true },
-        estimate: EstimateHealth { attitude_ok: true, horizontal_ok: true, vertical_ok: true },
+        battery: BatteryView::FULL,
+        estimate: EstimateHealth::GOOD,
     };
     for command in [VehicleCommand::Arm { force: false }, VehicleCommand::MissionStart { first_item: None }] {
         let request = Request::Command(Command::new(command));

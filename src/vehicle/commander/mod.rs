@@ -85,31 +85,45 @@ pub struct View {
     pub healthy: bool,
     /// The autopilot's collective throttle.
     pub throttle: Throttle,
-    /// The flight battery.
+    /// What the battery monitor reports.
     pub battery: BatteryView,
-    /// What the estimator trusts.
+    /// What the estimator says of its own solution.
     pub estimate: EstimateHealth,
 }
 
-/// The flight battery as the commander reads it.
+/// The battery as its monitor reports it (BATTERY_STATUS, SYS_STATUS and the low-battery checks
+/// read this). After a monitor failure the numbers are the last ones it reported.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BatteryView {
+    /// Loaded pack voltage, V.
     pub voltage_v: f64,
+    /// Pack current, A.
     pub current_a: f64,
-    /// Charge left, 0..1.
+    /// Charge remaining, 0..1.
     pub remaining: f64,
-    /// The battery monitor reports (false: it failed).
+    /// The monitor reports (false after a SYSTEM_BATTERY failure).
     pub monitor_ok: bool,
 }
 
-/// Which parts of the state estimate can be flown on.
-#[derive(Debug, Clone, Copy, PartialEq)]
+impl BatteryView {
+    /// A full 4S pack at rest.
+    pub const FULL: BatteryView = BatteryView { voltage_v: 16.8, current_a: 0.0, remaining: 1.0, monitor_ok: true };
+}
+
+/// The estimator's own view of its solution (ESTIMATOR_STATUS' solution flags, in short).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct EstimateHealth {
     pub attitude_ok: bool,
-    /// Horizontal position and velocity (GPS).
+    /// Horizontal position and velocity good to fly on (GPS fused recently).
     pub horizontal_ok: bool,
-    /// Altitude and climb rate.
     pub vertical_ok: bool,
+}
+
+impl EstimateHealth {
+    /// Every part good (the ideal sensors' estimate is the truth).
+    pub const GOOD: EstimateHealth = EstimateHealth { attitude_ok: true, horizontal_ok: true, vertical_ok: true };
+    /// Nothing yet (before the filter has initialised).
+    pub const NONE: EstimateHealth = EstimateHealth { attitude_ok: false, horizontal_ok: false, vertical_ok: false };
 }
 
 /// The autopilot's collective throttle as the land detector reads it: normalized motor commands

@@ -28,8 +28,8 @@ pub(super) fn ground() -> View {
         on_ground: true,
         healthy: true,
         throttle: IDLE,
-        battery: BatteryView { voltage_v: 16.8, current_a: 0.0, remaining: 1.0, monitor_ok: true },
-        estimate: EstimateHealth { attitude_ok: true, horizontal_ok: true, vertical_ok: true },
+        battery: BatteryView::FULL,
+        estimate: EstimateHealth::GOOD,
     }
 }
 
