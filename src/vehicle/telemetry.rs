@@ -129,6 +129,7 @@ impl Sim {
                 BatteryWarning::Emergency => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_EMERGENCY,
             },
             geofence: c.geofence_enabled().then(|| !c.geofence_breached()),
+            failsafe: c.failsafe_active(),
             throttle_pct: (100.0 * speeds.iter().sum::<f64>() / (n as f64 * max)) as u16,
             output_pwm: self
                 .outputs

@@ -41,6 +41,8 @@ pub struct Snapshot {
     pub battery_charge_state: MavBatteryChargeState,
     /// A geofence in force: Some(inside it) (SYS_STATUS's geofence bits).
     pub geofence: Option<bool>,
+    /// A failsafe flies the vehicle (HEARTBEAT's system_status CRITICAL).
+    pub failsafe: bool,
     /// Throttle 0..100 (mean rotor speed over the maximum).
     pub throttle_pct: u16,
     /// The PWM outputs, µs (0 = disabled): the eight main outputs, then one per rotor beyond
@@ -119,7 +121,11 @@ pub fn heartbeat(s: &Snapshot) -> MavMessage {
         mavtype: mav_type(s.rotor_count),
         autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
         base_mode: base,
-        system_status: if s.armed { MavState::MAV_STATE_ACTIVE } else { MavState::MAV_STATE_STANDBY },
+        system_status: match (s.armed, s.failsafe) {
+            (true, true) => MavState::MAV_STATE_CRITICAL,
+            (true, false) => MavState::MAV_STATE_ACTIVE,
+            (false, _) => MavState::MAV_STATE_STANDBY,
+        },
         mavlink_version: 3,
     })
 }

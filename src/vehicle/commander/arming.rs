@@ -67,6 +67,7 @@ impl Commander {
     pub(super) fn disarm_now(&mut self, out: &mut Vec<super::Reply>, why: &str) {
         self.armed = false;
         self.nav = Nav::None;
+        self.failsafe.active = false;
         self.events.push(Event::Disarmed);
         out.push(text(MavSeverity::MAV_SEVERITY_INFO, why));
     }

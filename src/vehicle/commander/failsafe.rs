@@ -12,6 +12,9 @@ pub(super) struct Failsafe {
     gcs_seen_s: Option<f64>,
     /// The data-link loss has fired (until a heartbeat comes again).
     gcs_lost: bool,
+    /// A failsafe chose the mode (until a client chooses one or the vehicle disarms):
+    /// HEARTBEAT's system_status is CRITICAL meanwhile, as PX4's.
+    pub active: bool,
 }
 
 impl Commander {
@@ -59,7 +62,13 @@ impl Commander {
 
     /// A failsafe's mode, entered at once (no checks: it is the way out).
     pub(super) fn failsafe_to(&mut self, now: Now, mode: FlightMode, view: &View, out: &mut Vec<Reply>) {
+        self.failsafe.active = true;
         self.switch_to(mode);
         self.enter_mode(now, mode, view, out);
+    }
+
+    /// A failsafe flies the vehicle (HEARTBEAT's system_status CRITICAL).
+    pub fn failsafe_active(&self) -> bool {
+        self.armed && self.failsafe.active
     }
 }

@@ -68,8 +68,10 @@ fn leaving_an_inclusion_circle_returns_with_px4s_texts_and_fires_again_after_com
     let said = texts(&out);
     assert!(said.contains("Geofence violated") && said.contains("Geofence breached: switching to Return"), "{said}");
     assert!(c.geofence_breached());
+    assert!(c.failsafe_active(), "HEARTBEAT CRITICAL while the failsafe flies");
     // A client takes over (Hold) while still outside: no new action until the next breach.
     cmd(&mut c, t, VehicleCommand::Loiter, &outside);
+    assert!(!c.failsafe_active());
     out.clear();
     stay(&mut c, &outside, &mut t, 1.0, &mut out);
     assert_eq!(c.mode(), FlightMode::Hold);

@@ -62,6 +62,7 @@ impl Commander {
         if mode == self.mode && self.nav != Nav::None {
             return; // already there: a resend changes nothing
         }
+        self.failsafe.active = false; // a client's choice ends a failsafe
         self.switch_to(mode);
         self.enter_mode(now, mode, view, out);
     }

@@ -49,6 +49,7 @@ impl Commander {
             }
             out.push(text(critical, "Failsafe: no position, switching to Descend"));
             self.position_loss.descending_from = Some(self.mode);
+            self.failsafe.active = true;
             self.switch_to(FlightMode::Land);
             // The descent manoeuvre, for the landed state and the land detector; its target is
             // not flown (`position_loss_target`).
@@ -62,6 +63,7 @@ impl Commander {
                         &format!("Failsafe cleared: back to {}", mode.name()),
                     ));
                     self.failsafe_to(now, mode, view, out);
+                    self.failsafe.active = false;
                 }
             }
         }
