@@ -14,7 +14,7 @@ use crate::link::FlightMode;
 use crate::math::{euler_rpy, Vec3};
 use crate::physics::{Model, State, DT_S, MAX_ROTORS};
 use crate::simulation::{SimConfig, Simulation};
-use crate::vehicle::commander::{Commander, Event, Geo, Now, Target, Throttle, View};
+use crate::vehicle::commander::{BatteryView, Commander, EstimateHealth, Event, Geo, Now, Target, Throttle, View};
 use crate::vehicle::control::{CascadeController, Controller};
 use crate::vehicle::params::Params;
 use crate::vehicle::reply::Client;
@@ -193,6 +193,8 @@ pub fn fly_observed(
         on_ground: s.on_ground,
         healthy: s.is_finite(),
         throttle,
+        battery: BatteryView::FULL,
+        estimate: EstimateHealth::GOOD,
     };
     for command in [VehicleCommand::Arm { force: false }, VehicleCommand::MissionStart { first_item: None }] {
         let request = Request::Command(Command::new(command));

@@ -2,21 +2,23 @@
 //! rates, SET_MESSAGE_INTERVAL), one-off messages (REQUEST_MESSAGE), PING, TIMESYNC, the FTP NAK,
 //! the routing of replies to their peers, and the tlog.
 
+use super::commander::BatteryWarning;
 use super::outputs::OUTPUTS;
 use super::reply::{Client, Dest, Reply};
 use super::sim::Sim;
-use crate::link::codec::telemetry::{can_send, ftp_nak, message_interval, ping_reply, stream_payload, timesync_reply};
+use crate::link::codec::telemetry::{can_send, message_interval, ping_reply, stream_payload, timesync_reply};
 use crate::link::codec::{id, CommandResult, Imu, Interval, LinkRequest, Snapshot, Truth, VehicleCommand};
 use crate::link::udp::Stream;
 use crate::link::wire::{self, Payload};
 use crate::math::{euler_rpy, Vec3};
+use mavlink::dialects::common::MavBatteryChargeState;
 use std::collections::HashMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 /// Default stream rates, Hz of simulated time (PX4's set, at lower rates).
-pub const DEFAULT_RATES_HZ: [(u32, f64); 14] = [
+pub const DEFAULT_RATES_HZ: [(u32, f64); 15] = [
     (id::HEARTBEAT, 1.0),
     (id::SYS_STATUS, 2.0),
     (id::SYSTEM_TIME, 1.0),
@@ -29,6 +31,7 @@ pub const DEFAULT_RATES_HZ: [(u32, f64); 14] = [
     (id::MISSION_CURRENT, 1.0),
     (id::VFR_HUD, 4.0),
     (id::POSITION_TARGET_LOCAL_NED, 5.0),
+    (id::POSITION_TARGET_GLOBAL_INT, 5.0),
     (id::BATTERY_STATUS, 1.0),
     (id::EXTENDED_SYS_STATE, 2.0),
 ];
@@ -120,6 +123,14 @@ impl Sim {
             prearm_ok: c.armed() || c.prearm(&view).is_ok(),
             battery_v: c.battery_v(),
             battery_remaining_pct: c.battery_remaining_pct().round() as i8,
+            battery_charge_state: match c.battery_warning() {
+                BatteryWarning::None => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK,
+                BatteryWarning::Low => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_LOW,
+                BatteryWarning::Critical => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_CRITICAL,
+                BatteryWarning::Emergency => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_EMERGENCY,
+            },
+            geofence: c.geofence_enabled().then(|| !c.geofence_breached()),
+            failsafe: c.failsafe_active(),
             throttle_pct: (100.0 * speeds.iter().sum::<f64>() / (n as f64 * max)) as u16,
             output_pwm: self
                 .outputs
@@ -214,7 +225,7 @@ impl Sim {
                 let now_ns = (self.sim_s() * 1e9) as i64;
                 self.replies.push(Reply::to(from, timesync_reply(now_ns, ts1, to)));
             }
-            LinkRequest::Ftp { request } => self.replies.push(Reply::to(from, ftp_nak(&request, to))),
+            LinkRequest::Ftp(request) => self.ftp_request(from, request),
             LinkRequest::Command(command) => {
                 let (result, reply) = self.link_command(from.peer.link, command.command);
                 self.replies.push(Reply::to(from, command.ack(result, to)));

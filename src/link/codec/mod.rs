@@ -3,6 +3,7 @@
 //! [`Snapshot`] and replies become payloads. No sockets, no clocks. Protocol numbers stop here:
 //! - [`command`]: COMMAND_LONG/INT -> [`VehicleCommand`], [`Altitude`] for every MAV_FRAME, the ACK;
 //! - [`mission`]: mission items -> [`MissionCommand`] and [`ItemPosition`], the mission replies;
+//! - [`ftp`]: FILE_TRANSFER_PROTOCOL -> [`ftp::FtpRequest`], and its ACK/NAK;
 //! - [`offboard`]: SET_POSITION_TARGET_LOCAL_NED's type_mask and frame -> [`OffboardSetpoint`];
 //! - [`telemetry`]: the snapshot -> streamed messages, and the other replies.
 //!
@@ -15,12 +16,15 @@
 #![allow(deprecated)]
 
 pub mod command;
+pub mod ftp;
 pub mod mission;
 pub mod offboard;
 pub mod telemetry;
 
 pub use command::{Altitude, Command, CommandResult, HomeRequest, Horizontal, Interval, VehicleCommand};
-pub use mission::{ItemPosition, MissionCommand, MissionItem, MissionMessage, MissionResult, MissionType};
+pub use mission::{
+    check_fence_plan, FenceItem, ItemPosition, MissionCommand, MissionItem, MissionMessage, MissionResult, MissionType,
+};
 pub use offboard::{AttitudeSetpointIn, AttitudeTargetIn, OffboardSetpoint, PositionTarget, SetpointFrame};
 pub use telemetry::{Imu, PositionTargetOut, Snapshot, Truth};
 
@@ -55,6 +59,7 @@ pub mod id {
     pub const COMMAND_LONG: u32 = 76;
     pub const COMMAND_ACK: u32 = 77;
     pub const POSITION_TARGET_LOCAL_NED: u32 = 85;
+    pub const POSITION_TARGET_GLOBAL_INT: u32 = 87;
     pub const HIL_STATE_QUATERNION: u32 = 115;
     pub const BATTERY_STATUS: u32 = 147;
     pub const AUTOPILOT_VERSION: u32 = 148;
@@ -64,7 +69,7 @@ pub mod id {
     pub const PROTOCOL_VERSION: u32 = 300;
     pub const ACTUATOR_OUTPUT_STATUS: u32 = 375;
     /// Every id `telemetry::stream_payload` can build from a snapshot.
-    pub const STREAMABLE: [u32; 19] = [
+    pub const STREAMABLE: [u32; 20] = [
         HEARTBEAT,
         SYS_STATUS,
         SYSTEM_TIME,
@@ -77,6 +82,7 @@ pub mod id {
         MISSION_CURRENT,
         VFR_HUD,
         POSITION_TARGET_LOCAL_NED,
+        POSITION_TARGET_GLOBAL_INT,
         BATTERY_STATUS,
         AUTOPILOT_VERSION,
         HOME_POSITION,
@@ -230,10 +236,8 @@ pub enum LinkRequest {
     Timesync {
         ts1: i64,
     },
-    /// MAVLink-FTP (answered with a NAK: the vehicle has no file system).
-    Ftp {
-        request: Vec<u8>,
-    },
+    /// MAVLink FTP (`vehicle::ftp` serves it).
+    Ftp(ftp::FtpRequest),
 }
 
 fn f32_at(p: &[u8], at: usize) -> f32 {
@@ -385,7 +389,7 @@ fn decode_generated(frame: &Frame, sysid: u8, compid: u8) -> Option<Inbound> {
             m.vel,
         ))),
         MavMessage::FILE_TRANSFER_PROTOCOL(m) if to_me(m.target_system, m.target_component) => {
-            Inbound::Link(LinkRequest::Ftp { request: m.payload.to_vec() })
+            Inbound::Link(LinkRequest::Ftp(ftp::FtpRequest::from_payload(&m.payload)))
         }
         other => Inbound::Other(mavlink::Message::message_id(&other)),
     })

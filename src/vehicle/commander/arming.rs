@@ -18,9 +18,13 @@ impl Commander {
         if !view.on_ground {
             return Err("not landed".into());
         }
-        Ok(())
+        if !view.battery.monitor_ok {
+            return Err("battery unhealthy".into());
+        }
+        self.fence_prearm(view)
     }
 
+    /// Arming; a refusal by the pre-arm checks is TEMPORARILY_REJECTED, as PX4 answers.
     pub(super) fn arm(&mut self, now: Now, view: &View, force: bool, out: &mut Vec<super::Reply>) -> CommandResult {
         if self.armed {
             return CommandResult::Accepted;
@@ -28,15 +32,15 @@ impl Commander {
         if !force {
             if let Err(why) = self.prearm(view) {
                 out.push(text(MavSeverity::MAV_SEVERITY_CRITICAL, &format!("Arming denied: {why}")));
-                return CommandResult::Denied;
+                return CommandResult::TemporarilyRejected;
             }
             if self.mode == FlightMode::Mission && self.mission.items.is_empty() {
                 out.push(text(MavSeverity::MAV_SEVERITY_CRITICAL, "Arming denied: no valid mission"));
-                return CommandResult::Denied;
+                return CommandResult::TemporarilyRejected;
             }
             if self.mode == FlightMode::Offboard && !self.offboard_fresh(now) {
                 out.push(text(MavSeverity::MAV_SEVERITY_CRITICAL, "Arming denied: no offboard signal"));
-                return CommandResult::Denied;
+                return CommandResult::TemporarilyRejected;
             }
         }
         self.armed = true;
@@ -64,6 +68,7 @@ impl Commander {
     pub(super) fn disarm_now(&mut self, out: &mut Vec<super::Reply>, why: &str) {
         self.armed = false;
         self.nav = Nav::None;
+        self.failsafe.active = false;
         self.events.push(Event::Disarmed);
         out.push(text(MavSeverity::MAV_SEVERITY_INFO, why));
     }
