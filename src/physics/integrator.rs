@@ -1,6 +1,6 @@
 //! The fixed-step RK4 integrator with motor lag and ground contact (docs/model.md).
 
-use super::model::{Model, MAX_ROTORS};
+use super::model::{Model, StepConstants, MAX_ROTORS};
 use super::state::{Inputs, State};
 use crate::math::{Quat, Vec3};
 use nalgebra::{Quaternion, Vector4};
@@ -31,23 +31,29 @@ struct Derivative {
 }
 
 /// The derivative at `state`; `target_radps` are the rotor commands already clamped to the rotor
-/// limits (the same for the four RK4 stages, so clamped once per step).
+/// limits and `held` what the terms need that holds still over the step (both the same for the
+/// four RK4 stages, so made once per step).
 #[inline]
-fn derivative(model: &Model, state: &State, inputs: &Inputs, target_radps: &[f64; MAX_ROTORS]) -> Derivative {
+fn derivative(model: &Model, held: &StepConstants, state: &State, target_radps: &[f64; MAX_ROTORS]) -> Derivative {
     let r_nb = state.q_nb.to_rotation_matrix().into_inner();
-    let terms = model.terms_with(state, &r_nb, &state.rotor_speed_radps, inputs.vbat_v, &inputs.gust_n_mps);
+    let terms = model.terms_with(state, &r_nb, &state.rotor_speed_radps, held);
     let w = state.w_b_radps;
-    // q̇ = ½·q ⊗ [0, ω]
-    let q_dot = (state.q_nb.quaternion() * Quaternion::new(0.0, w.x, w.y, w.z)).coords * 0.5;
-    // First-order lag toward the clamped command (`Model::rotor_acceleration`); zero past the
-    // rotor count.
+    // q̇ = ½·q ⊗ [0, ω] = ½·[−q_v·ω, q_w·ω + q_v × ω], the product with a pure quaternion
+    // written out.
+    let q = state.q_nb.quaternion();
+    let q_v = q.imag();
+    let q_dot_v = (q.w * w + q_v.cross(&w)) * 0.5;
+    let q_dot = Vector4::new(q_dot_v.x, q_dot_v.y, q_dot_v.z, -0.5 * q_v.dot(&w));
+    // First-order lag toward the clamped command (`Model::rotor_acceleration`, with the division
+    // by τ_m a product with 1/τ_m); zero past the rotor count.
     let mut rotor_dot = [0.0; MAX_ROTORS];
     if model.effects.motor_lag {
         let n = model.rotor_count;
+        let rate_per_s = held.inverse_motor_time_constant_per_s;
         for ((dot, &target), &speed) in
             rotor_dot[..n].iter_mut().zip(&target_radps[..n]).zip(&state.rotor_speed_radps[..n])
         {
-            *dot = (target - speed) / model.motor_time_constant_s;
+            *dot = (target - speed) * rate_per_s;
         }
     }
     Derivative {
@@ -94,9 +100,9 @@ fn check_inputs(model: &Model, inputs: &Inputs, dt_s: f64) -> Result<(), StepErr
 
 /// Whether the rotors, at the state's speeds, lift the vehicle off its gear: the non-gravitational
 /// force along earth-up exceeds the weight.
-fn lifts_off(model: &Model, state: &State, inputs: &Inputs) -> bool {
+fn lifts_off(model: &Model, held: &StepConstants, state: &State) -> bool {
     let r_nb = state.q_nb.to_rotation_matrix().into_inner();
-    let force_b = model.terms_with(state, &r_nb, &state.rotor_speed_radps, inputs.vbat_v, &inputs.gust_n_mps).force_b();
+    let force_b = model.terms_with(state, &r_nb, &state.rotor_speed_radps, held).force_b();
     let up_n = -state.q_nb.transform_vector(&force_b).z;
     up_n > model.mass_kg * model.gravity_mps2
 }
@@ -124,7 +130,8 @@ pub fn step(model: &Model, state: &State, inputs: &Inputs, dt_s: f64) -> Result<
         s0.rotor_speed_radps[..n].copy_from_slice(&target_radps[..n]);
     }
 
-    let mut next = if s0.on_ground && !lifts_off(model, &s0, inputs) {
+    let held = model.step_constants(inputs.vbat_v, &inputs.gust_n_mps);
+    let mut next = if s0.on_ground && !lifts_off(model, &held, &s0) {
         // Only the motors move while the vehicle rests on the ground.
         let mut rest = s0;
         if model.effects.motor_lag {
@@ -136,10 +143,10 @@ pub fn step(model: &Model, state: &State, inputs: &Inputs, dt_s: f64) -> Result<
         rest
     } else {
         s0.on_ground = false;
-        let k1 = derivative(model, &s0, inputs, &target_radps);
-        let k2 = derivative(model, &advanced(&s0, &k1, 0.5 * dt_s), inputs, &target_radps);
-        let k3 = derivative(model, &advanced(&s0, &k2, 0.5 * dt_s), inputs, &target_radps);
-        let k4 = derivative(model, &advanced(&s0, &k3, dt_s), inputs, &target_radps);
+        let k1 = derivative(model, &held, &s0, &target_radps);
+        let k2 = derivative(model, &held, &advanced(&s0, &k1, 0.5 * dt_s), &target_radps);
+        let k3 = derivative(model, &held, &advanced(&s0, &k2, 0.5 * dt_s), &target_radps);
+        let k4 = derivative(model, &held, &advanced(&s0, &k3, dt_s), &target_radps);
         let rotor_dot =
             std::array::from_fn(|i| k1.rotor_dot[i] + 2.0 * (k2.rotor_dot[i] + k3.rotor_dot[i]) + k4.rotor_dot[i]);
         let sum = Derivative {

@@ -186,6 +186,29 @@ impl Terms {
     }
 }
 
+/// What the terms need that holds still over one physics step, derived from the model and the
+/// step's inputs once ([`Model::step_constants`]) so that the four RK4 stages compute only what
+/// moves with the state.
+///
+/// Derived for every step rather than kept in [`Model`]: the model's fields are public and are
+/// changed in place (system identification sets coefficients, tests switch effects), and a copy
+/// made at construction would silently go stale.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct StepConstants {
+    /// Per rotor, b_i times the thrust factors that do not move with the state (coaxial
+    /// interference κ, battery sag), N·s².
+    thrust_scale_ns2: [f64; MAX_ROTORS],
+    /// Σ p_i, m: the moment arm of a force that is the same at every rotor (the K terms).
+    p_sum_b_m: Vec3,
+    /// The air's velocity, NED: the mean wind plus the step's turbulence gust, m/s (`wind`).
+    air_n_mps: Vec3,
+    /// −A_1c/r and A_1s/r (eq. 32), 1/m.
+    flapping_a_1c_per_m: f64,
+    flapping_a_1s_per_m: f64,
+    /// 1/τ_m, 1/s (the motor lag's rate).
+    pub(crate) inverse_motor_time_constant_per_s: f64,
+}
+
 impl Model {
     /// Replaces the body inertia (kg·m²) after checking it; the inverse follows.
     pub fn set_inertia(&mut self, kgm2: Mat3) -> Result<(), ModelError> {
@@ -222,13 +245,8 @@ impl Model {
 
     /// The body-frame air-relative velocity: `v_b − R_e^b·w_n` with wind on, else `v_b`.
     pub fn air_velocity_b(&self, state: &State) -> Vec3 {
-        self.air_velocity_with(state, &state.q_nb.to_rotation_matrix().into_inner(), &Vec3::zeros())
-    }
-
-    /// The air-relative velocity with the mean wind plus `gust_n_mps` (turbulence).
-    fn air_velocity_with(&self, state: &State, r_nb: &Mat3, gust_n_mps: &Vec3) -> Vec3 {
         if self.effects.wind {
-            state.v_b_mps - r_nb.tr_mul(&(self.wind_n_mps + gust_n_mps))
+            state.v_b_mps - state.q_nb.to_rotation_matrix().into_inner().tr_mul(&self.wind_n_mps)
         } else {
             state.v_b_mps
         }
@@ -237,11 +255,35 @@ impl Model {
     /// Every force and torque term at `state` with the rotors at `rotor_speed_radps`, in the mean
     /// wind (docs/model.md).
     pub fn terms(&self, state: &State, rotor_speed_radps: &[f64; MAX_ROTORS], vbat_v: f64) -> Terms {
-        self.terms_with(state, &state.q_nb.to_rotation_matrix().into_inner(), rotor_speed_radps, vbat_v, &Vec3::zeros())
+        let held = self.step_constants(vbat_v, &Vec3::zeros());
+        self.terms_with(state, &state.q_nb.to_rotation_matrix().into_inner(), rotor_speed_radps, &held)
     }
 
-    /// `terms` with `R_b^e` (`r_nb`) already computed from `state.q_nb`, and a turbulence gust on
-    /// top of the mean wind.
+    /// What the terms need that holds still over a step with battery voltage `vbat_v` and the
+    /// turbulence gust `gust_n_mps` (see [`StepConstants`]).
+    pub(crate) fn step_constants(&self, vbat_v: f64, gust_n_mps: &Vec3) -> StepConstants {
+        let e = &self.effects;
+        // The thrust factors that do not move with the state (the ground effect does); a
+        // switched-off effect contributes an exact 1.0 (`thrust_factor`).
+        let battery = if e.battery_sag { 1.0 + self.battery_k_v * (vbat_v - self.battery_v_ref) } else { 1.0 };
+        let thrust_scale_ns2 = std::array::from_fn(|i| {
+            let rotor = &self.rotors[i];
+            let coaxial = if e.coaxial_interference && rotor.lower { self.coaxial_kappa } else { 1.0 };
+            rotor.thrust_coefficient * (coaxial * battery)
+        });
+        let inv_r = 1.0 / self.rotor_radius_m;
+        StepConstants {
+            thrust_scale_ns2,
+            p_sum_b_m: self.rotors().iter().map(|r| r.p_b_m).sum(),
+            air_n_mps: self.wind_n_mps + gust_n_mps,
+            flapping_a_1c_per_m: inv_r * -self.flapping.a_1c,
+            flapping_a_1s_per_m: inv_r * self.flapping.a_1s,
+            inverse_motor_time_constant_per_s: 1.0 / self.motor_time_constant_s,
+        }
+    }
+
+    /// `terms` with `R_b^e` (`r_nb`) already computed from `state.q_nb`, and what holds still over
+    /// the step (the battery voltage, the turbulence gust on top of the mean wind) in `held`.
     ///
     /// This is the inner loop of every flight, written for speed: one pass over the rotors with
     /// the sums in local accumulators, the terms that are linear in a per-rotor quantity summed
@@ -254,12 +296,11 @@ impl Model {
         state: &State,
         r_nb: &Mat3,
         rotor_speed_radps: &[f64; MAX_ROTORS],
-        vbat_v: f64,
-        gust_n_mps: &Vec3,
+        held: &StepConstants,
     ) -> Terms {
         let e = &self.effects;
         let w = state.w_b_radps;
-        let v_air = self.air_velocity_with(state, r_nb, gust_n_mps);
+        let v_air = if e.wind { state.v_b_mps - r_nb.tr_mul(&held.air_n_mps) } else { state.v_b_mps };
         // v_p: horizontal body-frame velocity, the CG's for every rotor as the paper writes it.
         let v_p = Vec3::new(v_air.x, v_air.y, 0.0);
         let rotors = self.rotors();
@@ -273,30 +314,26 @@ impl Model {
         //   Σ f_i = (Σ T_i/ω_i)·(A_0 v_p + B_flap ω) + (Σ s_i T_i/ω_i)·A_1 v_p,
         //   Σ p_i × f_i = (Σ (T_i/ω_i) p_i) × (A_0 v_p + B_flap ω) + (Σ s_i (T_i/ω_i) p_i) × A_1 v_p.
         let f = &self.flapping;
-        let inv_r = 1.0 / self.rotor_radius_m;
-        let flapping_common = Vec3::new(
-            inv_r * -f.a_1c * v_p.x + (-f.b_2 * w.x + f.b_1 * w.y),
-            inv_r * -f.a_1c * v_p.y + (f.b_1 * w.x - f.b_2 * w.y),
-            0.0,
-        );
-        let flapping_mirrored = Vec3::new(inv_r * f.a_1s * v_p.y, -inv_r * f.a_1s * v_p.x, 0.0);
+        let (a_1c, a_1s) = (held.flapping_a_1c_per_m, held.flapping_a_1s_per_m);
+        let flapping_common =
+            Vec3::new(a_1c * v_p.x + (-f.b_2 * w.x + f.b_1 * w.y), a_1c * v_p.y + (f.b_1 * w.x - f.b_2 * w.y), 0.0);
+        let flapping_mirrored = Vec3::new(a_1s * v_p.y, -a_1s * v_p.x, 0.0);
 
         // One pass over the rotors: thrust (eq. 20, 42-43), its moment (eq. 21), the reaction
         // torque (eq. 23), Σ s_i ω_i (eq. 27) and the sums blade flapping needs. T_i / ω_i is
-        // computed as b_i·ω_i so that a stopped rotor gives 0 (docs/model.md).
+        // computed as b_i·ω_i so that a stopped rotor gives 0 (docs/model.md); of the thrust
+        // factors only the ground effect moves with the state.
         let mut thrust_n = [0.0; MAX_ROTORS];
-        let scaled = e.ground_effect || e.coaxial_interference || e.battery_sag;
         let down_b = r_nb.row(2).transpose();
         let (mut thrust_z, mut thrust_tau_x, mut thrust_tau_y, mut reaction_z) = (0.0, 0.0, 0.0, 0.0);
-        let (mut spin_sum_radps, mut p_sum_b_m) = (0.0, zero);
+        let mut spin_sum_radps = 0.0;
         let (mut per_speed_sum, mut spin_per_speed_sum, mut moment_sum, mut spin_moment_sum) = (0.0, 0.0, zero, zero);
-        for ((rotor, &speed), thrust_n) in rotors.iter().zip(speeds).zip(thrust_n.iter_mut()) {
-            p_sum_b_m += rotor.p_b_m;
-            let mut per_speed = rotor.thrust_coefficient * speed;
-            if scaled {
-                let height_m =
-                    if e.ground_effect { -(state.p_n_m.z + down_b.dot(&rotor.p_b_m)) } else { f64::INFINITY };
-                per_speed *= self.thrust_factor(rotor, height_m, vbat_v);
+        let per_rotor = rotors.iter().zip(&held.thrust_scale_ns2).zip(speeds).zip(thrust_n.iter_mut());
+        for (((rotor, &thrust_scale), &speed), thrust_n) in per_rotor {
+            let mut per_speed = thrust_scale * speed;
+            if e.ground_effect {
+                let height_m = -(state.p_n_m.z + down_b.dot(&rotor.p_b_m));
+                per_speed *= ground_effect_factor(self.rotor_radius_m, height_m);
             }
             let thrust = per_speed * speed;
             *thrust_n = thrust;
@@ -333,7 +370,7 @@ impl Model {
         let at_every_rotor = |on: bool, k: f64| {
             if on {
                 let force = -k * v_p;
-                (rotor_count * force, cross_horizontal(&p_sum_b_m, &force))
+                (rotor_count * force, cross_horizontal(&held.p_sum_b_m, &force))
             } else {
                 (zero, zero)
             }
@@ -440,8 +477,8 @@ impl Model {
             return -state.q_nb.inverse_transform_vector(&Vec3::new(0.0, 0.0, self.gravity_mps2));
         }
         let r_nb = state.q_nb.to_rotation_matrix().into_inner();
-        self.terms_with(state, &r_nb, &state.rotor_speed_radps, inputs.vbat_v, &inputs.gust_n_mps).force_b()
-            / self.mass_kg
+        let held = self.step_constants(inputs.vbat_v, &inputs.gust_n_mps);
+        self.terms_with(state, &r_nb, &state.rotor_speed_radps, &held).force_b() / self.mass_kg
     }
 
     /// The shaft power the rotors draw at `rotor_speed_radps`: Σ d_i·ω_i³ (each rotor's reaction
@@ -461,9 +498,11 @@ fn cross_horizontal(p: &Vec3, f: &Vec3) -> Vec3 {
 /// (Cheeseman & Bennett 1955).
 pub fn ground_effect_factor(rotor_radius_m: f64, rotor_height_m: f64) -> f64 {
     const CAP: f64 = 1.5;
-    if rotor_height_m <= rotor_radius_m / 4.0 {
+    let quarter_radius_m = 0.25 * rotor_radius_m;
+    if rotor_height_m <= quarter_radius_m {
         return CAP;
     }
-    let ratio = rotor_radius_m / (4.0 * rotor_height_m);
-    (1.0 / (1.0 - ratio * ratio)).min(CAP)
+    // 1/(1 − (r/(4z))²) written as z²/(z² − (r/4)²): one division instead of two.
+    let height_sq = rotor_height_m * rotor_height_m;
+    (height_sq / (height_sq - quarter_radius_m * quarter_radius_m)).min(CAP)
 }
