@@ -58,7 +58,7 @@ fn derivative(model: &Model, held: &StepConstants, state: &State, target_radps: 
     }
     Derivative {
         p_dot_n: r_nb * state.v_b_mps,
-        v_dot_b: model.linear_acceleration_with(state, &r_nb, &terms),
+        v_dot_b: model.linear_acceleration_with(state, &r_nb, &terms, held.inverse_mass_per_kg),
         q_dot,
         w_dot_b: model.angular_acceleration(state, &terms),
         rotor_dot,
@@ -90,12 +90,12 @@ fn check_inputs(model: &Model, inputs: &Inputs, dt_s: f64) -> Result<(), StepErr
     if !crate::math::all_finite(&inputs.gust_n_mps) {
         return Err(StepError::BadGust(inputs.gust_n_mps.into()));
     }
-    for (i, &cmd) in inputs.rotor_cmd_radps.iter().enumerate().take(model.rotor_count) {
-        if !(cmd.is_finite() && cmd >= 0.0) {
-            return Err(StepError::BadRotorCommand { rotor: i + 1, value: cmd });
-        }
+    // A finite, non-negative speed is one in [0, f64::MAX] (NaN and ±∞ are not).
+    let commands = &inputs.rotor_cmd_radps[..model.rotor_count];
+    match commands.iter().position(|cmd| !(0.0..=f64::MAX).contains(cmd)) {
+        Some(i) => Err(StepError::BadRotorCommand { rotor: i + 1, value: commands[i] }),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 /// Whether the rotors, at the state's speeds, lift the vehicle off its gear: the non-gravitational
@@ -157,7 +157,9 @@ pub fn step(model: &Model, state: &State, inputs: &Inputs, dt_s: f64) -> Result<
             rotor_dot,
         };
         let mut next = advanced(&s0, &sum, dt_s / 6.0);
-        next.q_nb = Quat::new_normalize(next.q_nb.into_inner());
+        // Back to a unit quaternion (a product with 1/|q| rather than four divisions).
+        let q = next.q_nb.into_inner();
+        next.q_nb = Quat::new_unchecked(q * (1.0 / q.norm()));
         for speed in &mut next.rotor_speed_radps[..n] {
             *speed = model.clamp_rotor_speed(*speed);
         }

@@ -207,6 +207,8 @@ pub(crate) struct StepConstants {
     flapping_a_1s_per_m: f64,
     /// 1/τ_m, 1/s (the motor lag's rate).
     pub(crate) inverse_motor_time_constant_per_s: f64,
+    /// 1/m, 1/kg.
+    pub(crate) inverse_mass_per_kg: f64,
 }
 
 impl Model {
@@ -279,6 +281,7 @@ impl Model {
             flapping_a_1c_per_m: inv_r * -self.flapping.a_1c,
             flapping_a_1s_per_m: inv_r * self.flapping.a_1s,
             inverse_motor_time_constant_per_s: 1.0 / self.motor_time_constant_s,
+            inverse_mass_per_kg: 1.0 / self.mass_kg,
         }
     }
 
@@ -438,14 +441,20 @@ impl Model {
     /// point moving relative to a rotating frame, not to the frame's own origin
     /// (test `transport_term_keeps_earth_velocity`).
     pub fn linear_acceleration(&self, state: &State, terms: &Terms) -> Vec3 {
-        self.linear_acceleration_with(state, &state.q_nb.to_rotation_matrix().into_inner(), terms)
+        self.linear_acceleration_with(state, &state.q_nb.to_rotation_matrix().into_inner(), terms, 1.0 / self.mass_kg)
     }
 
-    /// `linear_acceleration` with `R_b^e` (`r_nb`) already computed from `state.q_nb`.
-    pub(crate) fn linear_acceleration_with(&self, state: &State, r_nb: &Mat3, terms: &Terms) -> Vec3 {
+    /// `linear_acceleration` with `R_b^e` (`r_nb`) already computed from `state.q_nb`, and 1/m.
+    pub(crate) fn linear_acceleration_with(
+        &self,
+        state: &State,
+        r_nb: &Mat3,
+        terms: &Terms,
+        inverse_mass_per_kg: f64,
+    ) -> Vec3 {
         // R_e^b·[0, 0, g] is g times the third row of R_b^e.
         let gravity_b = self.gravity_mps2 * r_nb.row(2).transpose();
-        let mut v_dot = terms.force_b() / self.mass_kg + gravity_b;
+        let mut v_dot = terms.force_b() * inverse_mass_per_kg + gravity_b;
         if self.effects.coriolis {
             v_dot -= state.w_b_radps.cross(&state.v_b_mps);
         }
