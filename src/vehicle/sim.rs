@@ -4,12 +4,14 @@
 
 use super::commander::{BatteryView, Commander, EstimateHealth, Event, Now, Target, Throttle, View};
 use super::control::Controller;
-use super::params::{self, Params};
+use super::ftp::FtpServer;
+use super::params::{self, Param, Params};
 use super::recorder::Recorder;
 use super::reply::{Client, Reply};
 use super::{outputs, telemetry, Config, VehicleError};
 use crate::flightlog::Sample;
-use crate::link::codec::{self, id, Inbound};
+use crate::link::codec::ftp::FtpRequest;
+use crate::link::codec::{self, id, Inbound, WireValue};
 use crate::link::udp::{Counters, Link};
 use crate::link::wire::Sender;
 use crate::math::{euler_rpy, Vec3};
@@ -47,6 +49,8 @@ pub struct Sim {
     step_error_reported: bool,
     /// The actuator's pure delay (`[rotors] actuator_delay_s`) between command and motor.
     delay: physics::CommandDelay,
+    /// MAVLink FTP's sessions.
+    ftp: FtpServer,
 }
 
 impl Sim {
@@ -95,6 +99,7 @@ impl Sim {
             outputs: outputs::Outputs { pwm_us: [0; outputs::OUTPUTS], rotor_cmd_radps: [0.0; MAX_ROTORS] },
             step_error_reported: false,
             delay,
+            ftp: FtpServer::default(),
         })
     }
 
@@ -220,6 +225,7 @@ impl Sim {
             if frame.system_id == self.sender.system_id && frame.component_id == self.sender.component_id {
                 continue; // our own echo (a loop in someone's router)
             }
+            self.forward(link, &frame);
             let Some(inbound) = codec::decode(&frame, self.sender.system_id, self.sender.component_id) else {
                 continue;
             };
@@ -250,6 +256,70 @@ impl Sim {
             }
         }
         self.flush_replies();
+    }
+
+    /// Whether link `link` forwards (MAV_0_FORWARD the ground-station link, MAV_1_FORWARD the API
+    /// link, MAV_2_FORWARD every `--link`).
+    fn forwarding(&self, link: usize) -> bool {
+        let param = match link {
+            0 => Param::MAV_0_FORWARD,
+            1 => Param::MAV_1_FORWARD,
+            _ => Param::MAV_2_FORWARD,
+        };
+        self.commander.params().int(param) == 1
+    }
+
+    /// PX4's forwarding: a frame that arrived on a forwarding link and is not addressed to this
+    /// autopilot alone (target system and component both ours) goes, unchanged, to the peers of
+    /// every other forwarding link; HEARTBEATs only while MAV_HB_FORW_EN is 1.
+    fn forward(&mut self, link: usize, frame: &crate::link::wire::Frame) {
+        if !self.forwarding(link) {
+            return;
+        }
+        let (target_system, target_component) = frame.targets();
+        if target_system == self.sender.system_id && target_component == self.sender.component_id {
+            return;
+        }
+        if frame.message_id == id::HEARTBEAT && self.commander.params().int(Param::MAV_HB_FORW_EN) != 1 {
+            return;
+        }
+        for other in 0..self.links.len() {
+            if other != link && self.forwarding(other) {
+                self.links[other].forward(&frame.raw);
+            }
+        }
+    }
+
+    /// A MAVLink FTP request: the answers go back to `from`; a finished upload of the parameter
+    /// file sets its parameters as PARAM_SETs would (each change broadcast as a PARAM_VALUE).
+    pub(super) fn ftp_request(&mut self, from: Client, request: FtpRequest) {
+        let to = (from.sysid, from.compid);
+        let outcome = self.ftp.handle(to, &request, self.commander.params());
+        if let Some(entries) = outcome.params_uploaded {
+            for entry in entries {
+                let param_type = match entry.kind {
+                    codec::ParamType::Int32 => codec::ParamType::Int32.code(),
+                    codec::ParamType::Real32 => codec::ParamType::Real32.code(),
+                };
+                let value = WireValue { value: f32::from_bits(entry.bits), param_type };
+                match params::set(self.commander.params_mut(), self.controller.as_mut(), &entry.name, value) {
+                    Ok(i) => self.replies.push(Reply::all(self.commander.params().payload(i))),
+                    Err(why) => self.replies.push(Reply::all(codec::telemetry::statustext(
+                        mavlink::dialects::common::MavSeverity::MAV_SEVERITY_WARNING,
+                        &format!("param.pck: {why}"),
+                    ))),
+                }
+            }
+            if let Some(log) = self.log.as_mut() {
+                if log.params_changed(self.commander.params()).is_err() {
+                    eprintln!("octosim: writing the --log failed; logging stopped");
+                    self.log = None;
+                }
+            }
+        }
+        for response in outcome.responses {
+            self.replies.push(Reply::to(from, response.payload(to)));
+        }
     }
 
     /// Unix time of the simulated now, µs.
