@@ -314,6 +314,11 @@ fn in_process_garbage_is_counted_and_changes_nothing() {
     for k in 0..50u8 {
         socket.send_to(&[0xFD, k, 0, 0, 7, 1, 1, 76, 0, 0], ("127.0.0.1", vehicle.port)).unwrap();
     }
+    // Loopback delivers datagrams into the vehicle's one socket in the order they were sent, and
+    // the vehicle handles them in that order: a command answered after the garbage was sent
+    // proves every garbage datagram has been read.
+    let request = client.command(MavCmd::MAV_CMD_REQUEST_MESSAGE, [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    assert_eq!(request, MavResult::MAV_RESULT_ACCEPTED, "AUTOPILOT_VERSION on request");
     assert!(!client.armed(), "still disarmed, still streaming");
     let stopped = vehicle.stop();
     assert_eq!(stopped.counters[0].garbage, 50, "{:?}", stopped.counters);
