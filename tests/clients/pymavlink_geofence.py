@@ -143,9 +143,11 @@ until(lambda: mode() == HOLD and state["pos"].z < -4.7, 20, "takeoff to 5 m")
 lat, lon = at(0, 40)
 check(command(192, -1, 1, 0, math.nan, lat * 1e-7, lon * 1e-7, math.nan) == 0, "go-to 40 m east")
 until(lambda: said("Geofence exceeded max distance by"), 20, "STATUSTEXT Geofence exceeded max distance")
+# Where the breach was: the first position sent after the text (the one before it is older than
+# the breach by up to a stream period).
+east = reply(["LOCAL_POSITION_NED"]).y
 until(lambda: said("Geofence breached: switching to Hold"), 1, "STATUSTEXT Geofence breached: switching to Hold")
 check(mode() == HOLD, "GF_ACTION Hold: in Hold, STATUSTEXT Geofence breached: switching to Hold")
-east = state["pos"].y
 settle = time.monotonic() + 6.0 / a.speedup
 until(lambda: time.monotonic() > settle, 10, "6 s in Hold")
 stop = state["pos"].y
@@ -159,7 +161,7 @@ set_param("GF_ACTION", 5, int32=True)
 alt_amsl = state["gpi"].alt * 1e-3 - state["gpi"].relative_alt * 1e-3 + 12.0
 check(command(192, -1, 1, 0, math.nan, math.nan, math.nan, alt_amsl) == 0, "go-to 12 m up")
 until(lambda: said("Geofence exceeded max altitude by"), 20, "STATUSTEXT Geofence exceeded max altitude")
-up = -state["pos"].z
+up = -reply(["LOCAL_POSITION_NED"]).z
 until(lambda: said("Geofence breached: switching to Land"), 1, "STATUSTEXT Geofence breached: switching to Land")
 check(8.0 <= up < 9.0, "breach at %.1f m above home (limit 8 m)" % up)
 until(lambda: mode() == LAND, 2, "Land on the height limit")
