@@ -1,6 +1,6 @@
 //! `octosim run` (and `octosim` alone): the SITL vehicle on UDP until Ctrl-C or SIGTERM.
 
-use super::ModelArgs;
+use super::{ModelArgs, SensorsArg};
 use anyhow::Context;
 use clap::Args;
 use octosim::airframe::Airframe;
@@ -38,6 +38,13 @@ pub struct RunArgs {
     /// MAVLink telemetry log to write.
     #[arg(long, value_name = "FILE.tlog")]
     pub tlog: Option<PathBuf>,
+    /// What the autopilot and the telemetry fly on: typical (PX4-class IMU, baro, magnetometer and
+    /// GPS with their noise, bias and rates, fused by the onboard EKF) or ideal (the true state).
+    #[arg(long, value_enum, default_value_t = SensorsArg::Typical)]
+    pub sensors: SensorsArg,
+    /// Seed of the sensor noise, the turn-on biases and the turbulence (same seed, same flight).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
 }
 
 /// `octosim run`, validated: the vehicle's config and the links to bind for it.
@@ -77,6 +84,8 @@ impl TryFrom<&RunArgs> for Run {
             home,
             log: args.log.clone(),
             tlog: args.tlog.clone(),
+            sensors: args.sensors.mode(),
+            seed: args.seed,
             ..vehicle::Config::new(airframe, sysid)
         };
         vehicle.validate()?;
@@ -103,10 +112,12 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             }
         };
         eprintln!(
-            "octosim: sysid {} flying {} at {}x; links: {}",
+            "octosim: sysid {} flying {} at {}x, {} sensors, seed {}; links: {}",
             vehicle.sysid,
             vehicle.airframe.name,
             vehicle.speedup,
+            if vehicle.sensors == vehicle::SensorMode::Ideal { "ideal" } else { "typical" },
+            vehicle.seed,
             specs.iter().map(|l| format!("{l:?}")).collect::<Vec<_>>().join(", ")
         );
         let stopped = vehicle::run(vehicle, links, shutdown).await?;

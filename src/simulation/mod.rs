@@ -293,6 +293,21 @@ impl Simulation {
         self.battery.as_ref().filter(|_| self.battery_monitor)
     }
 
+    /// The battery monitor reports (false after a battery failure, with or without a `[battery]`
+    /// table).
+    pub fn battery_monitor_ok(&self) -> bool {
+        self.battery_monitor
+    }
+
+    /// The supply voltage of a model without a `[battery]` table (a battery simulated outside, as
+    /// the SITL vehicle's linear fallback), V: what `battery_sag` then feels. Ignored when the model
+    /// has its own battery.
+    pub fn set_supply_v(&mut self, vbat_v: f64) {
+        if self.battery.is_none() && vbat_v.is_finite() {
+            self.inputs.vbat_v = vbat_v;
+        }
+    }
+
     /// Simulated time, s.
     pub fn t_s(&self) -> f64 {
         self.state.t_s

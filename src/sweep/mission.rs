@@ -8,13 +8,14 @@
 //! does not fly are errors naming the item.
 
 use super::judge::{Judge, Metrics, Outcome};
+use crate::autopilot::Estimate;
 use crate::link::codec::mission::{MissionCommand, MissionItem};
 use crate::link::codec::{Command, Request, VehicleCommand};
 use crate::link::FlightMode;
 use crate::math::{euler_rpy, Vec3};
 use crate::physics::{Model, State, DT_S, MAX_ROTORS};
 use crate::simulation::{SensorMode, SimConfig, Simulation};
-use crate::vehicle::commander::{Commander, Event, Geo, Now, Target, Throttle, View};
+use crate::vehicle::commander::{BatteryView, Commander, EstimateHealth, Event, Geo, Now, Target, Throttle, View};
 use crate::vehicle::control::{CascadeController, Controller};
 use crate::vehicle::params::Params;
 use crate::vehicle::reply::Client;
@@ -193,6 +194,8 @@ pub fn fly_observed(
         on_ground: s.on_ground,
         healthy: s.is_finite(),
         throttle,
+        battery: BatteryView::FULL,
+        estimate: EstimateHealth::GOOD,
     };
     for command in [VehicleCommand::Arm { force: false }, VehicleCommand::MissionStart { first_item: None }] {
         let request = Request::Command(Command::new(command));
@@ -213,6 +216,11 @@ pub fn fly_observed(
         observe(&state);
         replies.clear();
         let tick = commander.tick(Now::at(t_s), DT_S, &view(&state, throttle), &mut replies);
+        if let Some(esc) = vehicle.readings().esc_radps {
+            controller.sense_rotors(&esc);
+        }
+        // Ideal sensors: the autopilot flies on the truth.
+        let estimate = Estimate::from_state(&state);
         let mut setpoint = None;
         let mut command = [0.0; MAX_ROTORS];
         match tick.target {
@@ -223,11 +231,11 @@ pub fn fly_observed(
             }
             Target::Fly { p_n_m, .. } => {
                 setpoint = p_n_m;
-                command = controller.update(&tick.target, &state, DT_S);
+                command = controller.update(&tick.target, &estimate, DT_S);
                 throttle.now = controller.throttle().now;
             }
             Target::Altitude(_) | Target::Attitude { .. } => {
-                command = controller.update(&tick.target, &state, DT_S);
+                command = controller.update(&tick.target, &estimate, DT_S);
                 throttle.now = controller.throttle().now;
             }
         }

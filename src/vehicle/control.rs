@@ -7,7 +7,7 @@ use super::commander::{Target, Throttle};
 use super::params::{ParamDef, Params};
 use crate::autopilot::{AttitudeSetpoint, AutopilotConfig, Cascade, Estimate, Setpoint};
 use crate::link::codec::ParamType;
-use crate::physics::{Model, State, MAX_ROTORS};
+use crate::physics::{Model, MAX_ROTORS};
 
 /// What the runner needs from an autopilot.
 pub trait Controller {
@@ -17,15 +17,22 @@ pub trait Controller {
     fn apply(&mut self, params: &Params) -> Result<(), String>;
     /// Integrators to zero (on arming).
     fn reset(&mut self);
-    /// Rotor commands, rad/s, for a flying target (`Fly`, `Altitude`, `Attitude`).
-    fn update(&mut self, target: &Target, state: &State, dt_s: f64) -> [f64; MAX_ROTORS];
+    /// Rotor commands, rad/s, for a flying target (`Fly`, `Altitude`, `Attitude`), flown on the
+    /// estimate `est` (what the vehicle knows, never the truth).
+    fn update(&mut self, target: &Target, est: &Estimate, dt_s: f64) -> [f64; MAX_ROTORS];
+    /// One ESC telemetry sample (measured rotor speeds, rad/s): how the autopilot finds a failed
+    /// rotor (nobody tells it).
+    fn sense_rotors(&mut self, measured_radps: &[f64; MAX_ROTORS]);
+    /// Bit i set: rotor i + 1 found failed and left out of the allocation.
+    fn failed_rotors(&self) -> u16;
     /// The collective throttle of the last update, the one that hovers and the floor of the
     /// position loops (the land detector's inputs).
     fn throttle(&self) -> Throttle;
 }
 
-/// The cascade of `crate::autopilot` behind the [`Controller`] seam; the estimate is the true
-/// state (the SITL's sensors are ideal for control; the log records them as such).
+/// The cascade of `crate::autopilot` behind the [`Controller`] seam, flown on the simulation's
+/// estimate (the EKF's with `--sensors typical`, the truth with `--sensors ideal`) and the ESC
+/// telemetry.
 pub struct CascadeController {
     cascade: Cascade,
     /// The kind of the last target: a change restarts the cascade's reference from the vehicle.
@@ -122,12 +129,12 @@ impl Controller for CascadeController {
         self.cascade.reset();
     }
 
-    fn update(&mut self, target: &Target, state: &State, dt_s: f64) -> [f64; MAX_ROTORS] {
+    fn update(&mut self, target: &Target, est: &Estimate, dt_s: f64) -> [f64; MAX_ROTORS] {
         let kind = std::mem::discriminant(target);
         if self.last_kind.replace(kind) != Some(kind) {
             self.cascade.restart_reference();
         }
-        let est = Estimate::from_state(state);
+        let est = *est;
         match *target {
             Target::Fly { p_n_m, v_n_mps, yaw } => {
                 let sp = Setpoint { position_n_m: p_n_m, velocity_n_mps: v_n_mps, yaw };
@@ -141,6 +148,14 @@ impl Controller for CascadeController {
             }
             Target::Off | Target::Idle => [0.0; MAX_ROTORS],
         }
+    }
+
+    fn sense_rotors(&mut self, measured_radps: &[f64; MAX_ROTORS]) {
+        self.cascade.sense_rotors(measured_radps);
+    }
+
+    fn failed_rotors(&self) -> u16 {
+        self.cascade.failed_rotors()
     }
 
     fn throttle(&self) -> Throttle {

@@ -20,6 +20,7 @@ pub use commander::Geo;
 pub use runner::{run, Stopped};
 
 use crate::airframe::{Airframe, AirframeError};
+pub use crate::simulation::SensorMode;
 use std::path::PathBuf;
 
 /// How the vehicle runs (the links come separately, bound by the caller).
@@ -37,12 +38,26 @@ pub struct Config {
     /// MAVLink telemetry log to write (the first link's traffic, each frame after a big-endian
     /// 64-bit Unix time in µs).
     pub tlog: Option<PathBuf>,
+    /// What the autopilot flies on: the true state (`Ideal`) or the EKF's estimate from a typical
+    /// PX4-class sensor set (`SensorMode::typical()`, the default).
+    pub sensors: SensorMode,
+    /// Seeds the sensor noise, the turn-on biases and the turbulence: same seed, same flight.
+    pub seed: u64,
 }
 
 impl Config {
-    /// The airframe at real time, PX4 SITL's default home, no logs.
+    /// The airframe at real time, PX4 SITL's default home, no logs, typical sensors, seed 0.
     pub fn new(airframe: Airframe, sysid: u8) -> Self {
-        Config { airframe, speedup: 1.0, sysid, home: Geo::PX4_DEFAULT, log: None, tlog: None }
+        Config {
+            airframe,
+            speedup: 1.0,
+            sysid,
+            home: Geo::PX4_DEFAULT,
+            log: None,
+            tlog: None,
+            sensors: SensorMode::typical(),
+            seed: 0,
+        }
     }
 
     /// Checks what the type cannot: the speed-up's range.

@@ -116,6 +116,10 @@ parameters! {
     CAL_GYRO0_ID: Int32, 1_310_988, 0, i32::MAX, "simulated gyro id (non-zero = calibrated)";
     CAL_MAG0_ID: Int32, 197_388, 0, i32::MAX, "simulated magnetometer id (non-zero = calibrated)";
     BAT1_N_CELLS: Int32, 4, 1, 16, "cells of the simulated battery";
+    SYS_FAILURE_EN: Int32, 0, 0, 1, "1: failure injection (MAV_CMD_INJECT_FAILURE) is accepted; 0: it is denied";
+    SIM_WIND_SPD: Real32, 0.0, 0.0, 50.0, "m/s: mean wind speed (> 0, or SIM_WIND_TURB > 0, switches the wind effect on; both 0 switch it off); starts from the airframe's wind";
+    SIM_WIND_DIR: Real32, 0.0, 0.0, 360.0, "deg: direction the wind comes from (0 from the north, 90 from the east)";
+    SIM_WIND_TURB: Real32, 0.0, 0.0, 20.0, "m/s: turbulence intensity σ_u, the RMS of each horizontal gust component (Dryden, MIL-HDBK-1797 low altitude, seeded by --seed)";
     BAT1_SOURCE: Int32, 0, 0, 2, "reported for clients";
     PWM_MAIN_FUNC1: Int32, 101, 0, 9999, "output 1 function: 101..112 motor 1..12, 301..306 actuator 1..6 of actuator set 1, 0 disabled";
     PWM_MAIN_FUNC2: Int32, 102, 0, 9999, "output 2 function (as PWM_MAIN_FUNC1)";

@@ -76,8 +76,14 @@ impl Recorder {
         }
     }
 
-    /// Logs one step.
-    pub fn record(&mut self, sample: &Sample, commander: &Commander, target: &Target) -> std::io::Result<()> {
+    /// Logs one step; `battery_remaining` (0..1) is what the battery monitor reports.
+    pub fn record(
+        &mut self,
+        sample: &Sample,
+        commander: &Commander,
+        target: &Target,
+        battery_remaining: f64,
+    ) -> std::io::Result<()> {
         match self {
             Recorder::Csv(csv) => csv.write(sample),
             Recorder::Ulog(ulog, _) => {
@@ -92,11 +98,8 @@ impl Recorder {
                     }),
                     Target::Off | Target::Idle | Target::Altitude(_) | Target::Attitude { .. } => None,
                 };
-                let status = Status {
-                    armed: commander.armed(),
-                    nav_state: nav_state(commander.mode()),
-                    battery_remaining: commander.battery_remaining_pct() / 100.0,
-                };
+                let status =
+                    Status { armed: commander.armed(), nav_state: nav_state(commander.mode()), battery_remaining };
                 ulog.write(&Frame { sample, status, setpoint })
             }
         }

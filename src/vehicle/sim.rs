@@ -1,19 +1,28 @@
 //! The simulated vehicle between two wall-clock moments: one 1 ms [`Sim::step`] (commander,
-//! autopilot, physics, log, telemetry) and one datagram ([`Sim::on_datagram`]: the link accepts
+//! autopilot, simulation, log, telemetry) and one datagram ([`Sim::on_datagram`]: the link accepts
 //! it, the codec decodes it, and the one dispatch hands each request to whoever answers it).
+//!
+//! The vehicle flies through one [`Simulation`] (the type `scenario`, `sweep` and `tune` fly
+//! through): physics in its wind and turbulence, the battery, the sensors and their failures, the
+//! estimator. The commander and the autopilot know only what the estimator and the ESC telemetry
+//! tell them; the truth goes to the log, SIM_STATE and HIL_STATE_QUATERNION.
 
-use super::commander::{Commander, Event, Now, Target, Throttle, View};
+use super::commander::{BatteryView, Commander, EstimateHealth, Event, Now, Target, Throttle, View};
 use super::control::Controller;
-use super::params::{self, Params};
+use super::params::{self, Param, Params};
 use super::recorder::Recorder;
 use super::reply::{Client, Reply};
 use super::{outputs, telemetry, Config, VehicleError};
+use crate::autopilot::Estimate;
+use crate::estimator::SolutionFlags;
 use crate::flightlog::Sample;
 use crate::link::codec::{self, id, Inbound};
 use crate::link::udp::{Counters, Link};
 use crate::link::wire::Sender;
-use crate::math::{euler_rpy, Vec3};
-use crate::physics::{self, Inputs, Model, State, DT_S, MAX_ROTORS};
+use crate::math::{euler_rpy, Quat, Vec3};
+use crate::physics::sensor_suite::GpsFix;
+use crate::physics::{Model, State, DT_S, MAX_ROTORS};
+use crate::simulation::{SimConfig, Simulation};
 use std::fs::File;
 use std::io::BufWriter;
 use std::net::SocketAddr;
@@ -22,11 +31,32 @@ use std::time::Instant;
 /// Rotor speed of an armed vehicle waiting on the ground, as a fraction of the hover speed.
 const IDLE_FRACTION: f64 = 0.3;
 
+/// The battery of an airframe without a `[battery]` table: a linear 30-minute battery that armed
+/// time drains (voltage linear in the charge between these two).
+const LINEAR_ENDURANCE_S: f64 = 1800.0;
+const LINEAR_FULL_V: f64 = 16.8;
+const LINEAR_EMPTY_V: f64 = 14.0;
+/// Electrical to shaft power of the linear battery's motors (the `[battery]` default).
+const LINEAR_EFFICIENCY: f64 = 0.7;
+
 /// The simulation and its links.
 pub struct Sim {
-    pub(super) model: Model,
-    pub(super) state: State,
-    pub(super) inputs: Inputs,
+    /// The simulated vehicle: truth, sensors, estimator.
+    pub(super) sim: Simulation,
+    /// What the vehicle knows of itself: the latest estimate (before the estimator has
+    /// initialised, the vehicle at rest where it boots).
+    pub(super) estimate: Estimate,
+    pub(super) estimate_health: EstimateHealth,
+    /// What the battery monitor reports.
+    pub(super) battery: BatteryView,
+    /// Armed time drained from the linear battery, s (airframes without `[battery]`).
+    linear_drained_s: f64,
+    /// The last GPS fix and its time, s (GPS_RAW_INT).
+    pub(super) last_gps: Option<(f64, GpsFix)>,
+    /// When gyro, accelerometer, magnetometer, barometer and GPS last delivered, s.
+    pub(super) sensor_seen_s: [f64; 5],
+    /// SIM_WIND_SPD, _DIR, _TURB as last applied to the model.
+    wind_params: [f64; 3],
     controller: Box<dyn Controller>,
     pub(super) commander: Commander,
     pub(super) links: Vec<Link>,
@@ -45,8 +75,6 @@ pub struct Sim {
     /// The PWM outputs of the last step.
     pub(super) outputs: outputs::Outputs,
     step_error_reported: bool,
-    /// The actuator's pure delay (`[rotors] actuator_delay_s`) between command and motor.
-    delay: physics::CommandDelay,
 }
 
 impl Sim {
@@ -57,7 +85,7 @@ impl Sim {
         for (i, link) in links.iter_mut().enumerate() {
             // A link's place in this list is how replies find it (whatever it was bound as).
             link.index = i;
-            link.streams = telemetry::default_streams();
+            link.streams = telemetry::default_streams(i == telemetry::ONBOARD_LINK);
         }
         let log_error = |what: &'static str, path: &std::path::Path| {
             let file = path.display().to_string();
@@ -75,11 +103,24 @@ impl Sim {
         };
         let state = State::at_rest(Vec3::zeros(), 0.0, model.gear_height_m);
         let idle_radps = IDLE_FRACTION * model.hover_speed_radps();
-        let delay = physics::CommandDelay::new(model.actuator_delay_s, [0.0; MAX_ROTORS]);
-        Ok(Sim {
-            inputs: Inputs::from_speeds(&[], commander.battery_v()),
-            model,
-            state,
+        let sim_config = SimConfig { constant_vbat_v: LINEAR_FULL_V, ..SimConfig::new(config.sensors, config.seed) };
+        let sim = Simulation::new(&model, state, &sim_config, DT_S);
+        let estimate = Estimate {
+            t_s: 0.0,
+            p_n_m: state.p_n_m,
+            v_n_mps: Vec3::zeros(),
+            q_nb: Quat::identity(),
+            w_b_radps: Vec3::zeros(),
+        };
+        let mut vehicle = Sim {
+            sim,
+            estimate,
+            estimate_health: EstimateHealth::NONE,
+            battery: BatteryView::FULL,
+            linear_drained_s: 0.0,
+            last_gps: None,
+            sensor_seen_s: [0.0; 5],
+            wind_params: [0.0; 3],
             controller,
             commander,
             links,
@@ -94,8 +135,122 @@ impl Sim {
             throttle: 0.0,
             outputs: outputs::Outputs { pwm_us: [0; outputs::OUTPUTS], rotor_cmd_radps: [0.0; MAX_ROTORS] },
             step_error_reported: false,
-            delay,
-        })
+        };
+        vehicle.wind_params_from_model();
+        vehicle.sense();
+        Ok(vehicle)
+    }
+
+    /// SIM_WIND_SPD, _DIR, _TURB start from the airframe's wind (zero when its `wind` effect is
+    /// off).
+    fn wind_params_from_model(&mut self) {
+        let m = self.sim.model();
+        let (speed_mps, from_deg, turbulence_mps) = if m.effects.wind {
+            let (speed, from) = crate::physics::wind::speed_and_from_deg(&m.wind_n_mps);
+            (speed, from, m.turbulence_mps)
+        } else {
+            (0.0, 0.0, 0.0)
+        };
+        let p = self.commander.params_mut();
+        for (param, value) in [
+            (Param::SIM_WIND_SPD, speed_mps),
+            (Param::SIM_WIND_DIR, from_deg.rem_euclid(360.0)),
+            (Param::SIM_WIND_TURB, turbulence_mps),
+        ] {
+            // Clamped into the parameter's range (an airframe may blow harder than 50 m/s).
+            let d = param.def();
+            let _ = p.set(param, value.clamp(d.min, d.max));
+        }
+        self.wind_params = self.wind_param_values();
+    }
+
+    fn wind_param_values(&self) -> [f64; 3] {
+        let p = self.commander.params();
+        [p.get(Param::SIM_WIND_SPD), p.get(Param::SIM_WIND_DIR), p.get(Param::SIM_WIND_TURB)]
+    }
+
+    /// A PARAM_SET of SIM_WIND_SPD, _DIR or _TURB reaches the simulation for the next step: the
+    /// mean wind (its vertical part stays the airframe's), the turbulence, and the `wind` effect
+    /// (on while either is above zero).
+    fn apply_wind_params(&mut self) {
+        let values = self.wind_param_values();
+        if values == self.wind_params {
+            return;
+        }
+        self.wind_params = values;
+        let [speed_mps, from_deg, turbulence_mps] = values;
+        let m = self.sim.model_mut();
+        let mean = crate::physics::wind::mean_wind_n_mps(speed_mps, from_deg);
+        m.wind_n_mps = Vec3::new(mean.x, mean.y, m.wind_n_mps.z);
+        m.turbulence_mps = turbulence_mps;
+        m.effects.wind = speed_mps > 0.0 || turbulence_mps > 0.0;
+    }
+
+    pub(super) fn model(&self) -> &Model {
+        self.sim.model()
+    }
+
+    /// Takes in what the sensors said in the last step: the estimate and its health, the ESC
+    /// telemetry (to the autopilot's rotor monitor), the battery monitor, the GPS fix.
+    fn sense(&mut self) {
+        let readings = *self.sim.readings();
+        if let Some(esc) = readings.esc_radps {
+            self.controller.sense_rotors(&esc);
+        }
+        if let Some(fix) = readings.gps {
+            self.last_gps = Some((readings.t_s, fix));
+        }
+        let delivered = [
+            readings.gyro_b_radps.is_some(),
+            readings.accel_b_mps2.is_some(),
+            readings.mag_b_gauss.is_some(),
+            readings.baro_alt_m.is_some(),
+            readings.gps.is_some(),
+        ];
+        for (seen, delivered) in self.sensor_seen_s.iter_mut().zip(delivered) {
+            if delivered {
+                *seen = readings.t_s;
+            }
+        }
+        match self.sim.estimate() {
+            Some(estimate) => {
+                self.estimate = estimate;
+                self.estimate_health = match self.sim.estimator() {
+                    Some(ekf) => {
+                        let flags = ekf.status().flags;
+                        EstimateHealth {
+                            attitude_ok: flags.has(SolutionFlags::ATTITUDE),
+                            horizontal_ok: ekf.horizontal_ok(),
+                            vertical_ok: flags.has(SolutionFlags::POS_VERT_ABS),
+                        }
+                    }
+                    None => EstimateHealth::GOOD,
+                };
+            }
+            None => self.estimate_health = EstimateHealth::NONE,
+        }
+        self.battery = if self.model().battery.is_some() {
+            match self.sim.battery() {
+                Some(b) => BatteryView {
+                    voltage_v: b.voltage_v(),
+                    current_a: b.current_a(),
+                    remaining: b.state_of_charge(),
+                    monitor_ok: true,
+                },
+                None => BatteryView { monitor_ok: false, ..self.battery },
+            }
+        } else {
+            let remaining = (1.0 - self.linear_drained_s / LINEAR_ENDURANCE_S).clamp(0.0, 1.0);
+            let voltage_v = LINEAR_EMPTY_V + (LINEAR_FULL_V - LINEAR_EMPTY_V) * remaining;
+            self.sim.set_supply_v(voltage_v);
+            let power_w = self.model().shaft_power_w(&self.sim.state().rotor_speed_radps) / LINEAR_EFFICIENCY;
+            let monitor_ok = self.sim.battery_monitor_ok();
+            if monitor_ok {
+                BatteryView { voltage_v, current_a: power_w / voltage_v, remaining, monitor_ok }
+            } else {
+                BatteryView { monitor_ok, ..self.battery }
+            }
+        };
     }
 
     /// Simulated time, s.
@@ -111,34 +266,40 @@ impl Sim {
         Now { sim_s: self.sim_s(), link_s: self.wall_start.elapsed().as_secs_f64() }
     }
 
+    /// What the commander knows: the estimate, the battery monitor, the estimator's health. The
+    /// ground contact is the physics' (what the landing gear's weight-on-wheels would say).
     pub(super) fn view(&self) -> View {
+        let e = &self.estimate;
         View {
-            p_n_m: self.state.p_n_m,
-            v_n_mps: self.state.v_n_mps(),
-            yaw_rad: euler_rpy(&self.state.q_nb).z,
-            w_b_radps: self.state.w_b_radps,
-            on_ground: self.state.on_ground,
-            healthy: self.state.is_finite(),
+            p_n_m: e.p_n_m,
+            v_n_mps: e.v_n_mps,
+            yaw_rad: euler_rpy(&e.q_nb).z,
+            w_b_radps: e.w_b_radps,
+            on_ground: self.sim.state().on_ground,
+            healthy: e.is_finite(),
             throttle: Throttle { now: self.throttle, ..self.controller.throttle() },
+            battery: self.battery,
+            estimate: self.estimate_health,
         }
     }
 
-    /// One 1 ms step: commander, autopilot, physics, log, streams.
+    /// One 1 ms step: commander, autopilot, simulation, log, streams.
     pub fn step(&mut self) {
         let now = self.now();
         let view = self.view();
         let tick = self.commander.tick(now, DT_S, &view, &mut self.replies);
         self.on_events(&tick.events);
-        let n = self.model.rotor_count;
+        let n = self.model().rotor_count;
+        let rotor_max_radps = self.model().rotor_max_radps;
         let mut cmd = [0.0; MAX_ROTORS];
         match tick.target {
             Target::Off => self.throttle = 0.0,
             Target::Idle => {
                 cmd[..n].fill(self.idle_radps);
-                self.throttle = self.idle_radps / self.model.rotor_max_radps;
+                self.throttle = self.idle_radps / rotor_max_radps;
             }
             Target::Fly { .. } | Target::Altitude(_) | Target::Attitude { .. } => {
-                cmd = self.controller.update(&tick.target, &self.state, DT_S);
+                cmd = self.controller.update(&tick.target, &self.estimate, DT_S);
                 for c in &mut cmd[..n] {
                     if !c.is_finite() {
                         *c = 0.0;
@@ -152,37 +313,41 @@ impl Sim {
             self.commander.armed(),
             &cmd,
             n,
-            self.model.rotor_max_radps,
+            rotor_max_radps,
             &self.commander.actuator_set(),
         );
         let cmd = self.outputs.rotor_cmd_radps;
-        self.inputs = Inputs { rotor_cmd_radps: cmd, vbat_v: self.commander.battery_v(), ..self.inputs };
-        // The log row of this instant: the state now and the command given now (the motors are
-        // asked for it from now on, through the actuator delay).
+        // The log row of this instant: the true state now (the flight as it happened, whatever
+        // the estimator made of it) and the command given now (the motors are asked for it from
+        // now on, through the actuator delay).
         if let Some(log) = self.log.as_mut() {
-            let sample = Sample::ideal(&self.model, &self.state, &cmd[..n], self.inputs.vbat_v);
-            if log.record(&sample, &self.commander, &tick.target).is_err() {
+            let sample = Sample::ideal(self.sim.model(), self.sim.state(), &cmd[..n], self.sim.inputs().vbat_v);
+            if log.record(&sample, &self.commander, &tick.target, self.battery.remaining).is_err() {
                 eprintln!("octosim: writing the --log failed; logging stopped");
                 self.log = None;
             }
         }
-        let applied = Inputs { rotor_cmd_radps: self.delay.apply(now.sim_s, cmd), ..self.inputs };
-        match physics::step(&self.model, &self.state, &applied, DT_S) {
-            Ok(next) => self.state = next,
-            Err(e) => {
-                // Never crash: terminate, put the vehicle back on the ground, disarmed.
-                if !self.step_error_reported {
-                    self.step_error_reported = true;
-                    eprintln!("octosim: physics step failed: {e}; vehicle reset to the ground");
-                }
-                self.commander.terminate(Some("Physics diverged: vehicle reset"), &mut self.replies);
-                let p = self.state.p_n_m;
-                let p = if p.iter().all(|c| c.is_finite()) { p } else { Vec3::zeros() };
-                self.state = State::at_rest(Vec3::new(p.x, p.y, 0.0), 0.0, self.model.gear_height_m);
-                self.state.t_s = now.sim_s + DT_S;
+        if let Err(e) = self.sim.step(&cmd) {
+            // Never crash: terminate, put the vehicle back on the ground, disarmed.
+            if !self.step_error_reported {
+                self.step_error_reported = true;
+                eprintln!("octosim: physics step failed: {e}; vehicle reset to the ground");
+            }
+            self.commander.terminate(Some("Physics diverged: vehicle reset"), &mut self.replies);
+            let p = self.sim.state().p_n_m;
+            let p = if p.iter().all(|c| c.is_finite()) { p } else { Vec3::zeros() };
+            self.sim.reset_to_ground(p);
+            // At rest on the ground with the rotors stopped the step cannot fail; it keeps the
+            // simulation's clock with the vehicle's.
+            if let Err(e) = self.sim.step(&[0.0; MAX_ROTORS]) {
+                eprintln!("octosim: physics step failed again after the reset: {e}");
             }
         }
         self.steps += 1;
+        if self.commander.armed() {
+            self.linear_drained_s += DT_S;
+        }
+        self.sense();
         self.flush_replies();
         self.streams();
     }
@@ -195,6 +360,13 @@ impl Sim {
                 Event::HomeMoved => {
                     if let Some(home) = codec::telemetry::stream_payload(id::HOME_POSITION, &self.snapshot()) {
                         self.replies.push(Reply::all(home));
+                    }
+                }
+                Event::FailureInjected(failure) => {
+                    // The commander accepted it as PX4 does; a motor this airframe lacks fails
+                    // nothing.
+                    if let Err(e) = self.sim.inject(failure) {
+                        eprintln!("octosim: failure injection: {e}");
                     }
                 }
                 Event::Disarmed | Event::ModeChanged(_) | Event::TookOff | Event::Landed | Event::Terminated => {}
@@ -230,6 +402,7 @@ impl Sim {
                         request,
                         &mut self.replies,
                     );
+                    self.apply_wind_params();
                     if let Some(log) = self.log.as_mut() {
                         if log.params_changed(self.commander.params()).is_err() {
                             eprintln!("octosim: writing the --log failed; logging stopped");

@@ -5,18 +5,23 @@
 use super::outputs::OUTPUTS;
 use super::reply::{Client, Dest, Reply};
 use super::sim::Sim;
+use crate::estimator::{EstimatorStatus, SolutionFlags};
 use crate::link::codec::telemetry::{can_send, ftp_nak, message_interval, ping_reply, stream_payload, timesync_reply};
-use crate::link::codec::{id, CommandResult, Imu, Interval, LinkRequest, Snapshot, Truth, VehicleCommand};
+use crate::link::codec::{
+    id, BatteryOut, CommandResult, GpsOut, Imu, Interval, LinkRequest, SensorHealth, Snapshot, Truth, VehicleCommand,
+};
 use crate::link::udp::Stream;
 use crate::link::wire::{self, Payload};
 use crate::math::{euler_rpy, Vec3};
+use crate::physics::sensor_suite::GpsFix;
+use crate::simulation::SensorMode;
 use std::collections::HashMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 /// Default stream rates, Hz of simulated time (PX4's set, at lower rates).
-pub const DEFAULT_RATES_HZ: [(u32, f64); 14] = [
+pub const DEFAULT_RATES_HZ: [(u32, f64); 15] = [
     (id::HEARTBEAT, 1.0),
     (id::SYS_STATUS, 2.0),
     (id::SYSTEM_TIME, 1.0),
@@ -31,21 +36,40 @@ pub const DEFAULT_RATES_HZ: [(u32, f64); 14] = [
     (id::POSITION_TARGET_LOCAL_NED, 5.0),
     (id::BATTERY_STATUS, 1.0),
     (id::EXTENDED_SYS_STATE, 2.0),
+    // PX4's "normal" (ground station) link rate.
+    (id::ESTIMATOR_STATUS, 0.5),
 ];
-/// The Earth's magnetic field at PX4 SITL's default home (NED, gauss: 0.48 G, inclination 63.5°,
-/// declination 3°), the field the simulated magnetometer reads wherever home is.
-const EARTH_FIELD_N_GAUSS: [f64; 3] = [0.2136, 0.0112, 0.4296];
+/// What PX4's "onboard" link (the API link of its SITL, where MAVSDK and scripts talk) streams on
+/// top, or faster: HIGHRES_IMU at 50 Hz, ESTIMATOR_STATUS at 1 Hz (mavlink_main.cpp,
+/// MAVLINK_MODE_ONBOARD).
+pub const ONBOARD_RATES_HZ: [(u32, f64); 2] = [(id::HIGHRES_IMU, 50.0), (id::ESTIMATOR_STATUS, 1.0)];
+/// The link that streams PX4's onboard profile: the second of `LinkSpec::defaults` (the API link,
+/// 14580+N → 14540+N, which PX4's SITL starts with `-m onboard`).
+pub(super) const ONBOARD_LINK: usize = 1;
+/// How long a sensor may stay silent before SYS_STATUS calls it unhealthy, s.
+const SENSOR_TIMEOUT_S: f64 = 0.5;
+/// How long after its last fix the GPS reports no fix, s.
+const GPS_TIMEOUT_S: f64 = 1.0;
 /// HOME_POSITION is sent every 2 s (harmless, and clients that missed the request get it).
 const HOME_INTERVAL_S: f64 = 2.0;
 /// The shortest stream interval SET_MESSAGE_INTERVAL may ask, s.
 const MIN_INTERVAL_S: f64 = 0.001;
 
-/// The streams a new link starts with.
-pub(super) fn default_streams() -> Vec<Stream> {
+/// The streams a new link starts with; `onboard`: PX4's onboard profile on top.
+pub(super) fn default_streams(onboard: bool) -> Vec<Stream> {
     let mut streams: Vec<Stream> = DEFAULT_RATES_HZ
         .iter()
         .map(|&(message_id, hz)| Stream { message_id, interval_s: 1.0 / hz, next_s: 0.0 })
         .collect();
+    if onboard {
+        for &(message_id, hz) in &ONBOARD_RATES_HZ {
+            let stream = Stream { message_id, interval_s: 1.0 / hz, next_s: 0.0 };
+            match streams.iter_mut().find(|s| s.message_id == message_id) {
+                Some(s) => *s = stream,
+                None => streams.push(stream),
+            }
+        }
+    }
     streams.push(Stream { message_id: id::HOME_POSITION, interval_s: HOME_INTERVAL_S, next_s: 0.0 });
     streams
 }
@@ -69,34 +93,99 @@ pub(super) fn tlog_write(tlog: &mut Option<BufWriter<File>>, unix_us: u64, bytes
     }
 }
 
+/// The fix an ideal GPS gives: the true position and velocity.
+fn p_true_fix(s: &crate::physics::State) -> GpsFix {
+    GpsFix { p_n_m: s.p_n_m, v_n_mps: s.v_n_mps() }
+}
+
 impl Sim {
-    /// The telemetry snapshot of now.
+    /// The telemetry snapshot of now: what the vehicle knows (the estimate, the battery monitor)
+    /// for the ordinary streams, the true state for the ground-truth ones.
     pub fn snapshot(&self) -> Snapshot {
         let view = self.view();
         let c = &self.commander;
-        let s = &self.state;
-        let n = self.model.rotor_count;
+        let s = self.sim.state();
+        let e = &self.estimate;
+        let model = self.model();
+        let n = model.rotor_count;
         let origin = c.origin();
-        let (lat, lon, alt) = origin.from_ned(&s.p_n_m);
+        let (lat, lon, alt) = origin.from_ned(&e.p_n_m);
+        let (true_lat, true_lon, true_alt) = origin.from_ned(&s.p_n_m);
         let (home_lat, home_lon, home_alt) = origin.from_ned(&c.home_n_m());
-        let max = self.model.rotor_max_radps.max(1.0);
+        let max = model.rotor_max_radps.max(1.0);
         let speeds = &s.rotor_speed_radps[..n];
         let (seq, total, mission_state) = c.snapshot_mission();
-        let q = s.q_nb.quaternion();
-        let f_b_mps2 = self.model.specific_force_b(s, &self.inputs);
+        let q = e.q_nb.quaternion();
+        let q_true = s.q_nb.quaternion();
+        let inputs = self.sim.inputs();
+        let f_b_mps2 = model.specific_force_b(s, inputs);
         let truth = Truth {
-            q_nb_wxyz: [q.w, q.i, q.j, q.k],
+            q_nb_wxyz: [q_true.w, q_true.i, q_true.j, q_true.k],
+            rpy_rad: euler_rpy(&s.q_nb),
             w_b_radps: s.w_b_radps,
-            v_n_mps: view.v_n_mps,
-            lat_deg: lat,
-            lon_deg: lon,
-            alt_amsl_m: alt,
+            v_n_mps: s.v_n_mps(),
+            lat_deg: true_lat,
+            lon_deg: true_lon,
+            alt_amsl_m: true_alt,
             f_b_mps2,
         };
+        let ideal = self.sim.config().sensors == SensorMode::Ideal;
+        let spec = *self.sim.sensor_suite().spec();
+        // The sensors' last values; ideal sensors (none simulated) read the truth.
+        let last = self.sim.latest_readings();
         let imu = Imu {
-            f_b_mps2,
-            w_b_radps: s.w_b_radps,
-            mag_b_gauss: s.q_nb.inverse_transform_vector(&Vec3::from(EARTH_FIELD_N_GAUSS)),
+            f_b_mps2: last.accel_b_mps2.filter(|_| !ideal).unwrap_or(f_b_mps2),
+            w_b_radps: last.gyro_b_radps.filter(|_| !ideal).unwrap_or(s.w_b_radps),
+            mag_b_gauss: last
+                .mag_b_gauss
+                .filter(|_| !ideal)
+                .unwrap_or_else(|| s.q_nb.inverse_transform_vector(&Vec3::from(spec.field_n_gauss))),
+            baro_alt_amsl_m: origin.alt_amsl_m - last.baro_alt_m.filter(|_| !ideal).map_or(s.p_n_m.z, |h| -h),
+        };
+        let now_s = self.sim.t_s();
+        let fresh = |k: usize| ideal || now_s - self.sensor_seen_s[k] <= SENSOR_TIMEOUT_S;
+        let gps_fix = if ideal { Some((now_s, p_true_fix(s))) } else { self.last_gps };
+        let gps = match gps_fix.filter(|(t, _)| now_s - t <= GPS_TIMEOUT_S) {
+            Some((_, fix)) => {
+                let (lat_deg, lon_deg, alt_amsl_m) = origin.from_ned(&fix.p_n_m);
+                GpsOut {
+                    fix: true,
+                    satellites: 16,
+                    lat_deg,
+                    lon_deg,
+                    alt_amsl_m,
+                    v_n_mps: fix.v_n_mps,
+                    eph: 70,
+                    epv: 90,
+                    h_acc_m: spec.gps_horizontal_noise_m,
+                    v_acc_m: spec.gps_vertical_noise_m,
+                    vel_acc_mps: spec.gps_velocity_noise_mps,
+                }
+            }
+            None => GpsOut { lat_deg: lat, lon_deg: lon, alt_amsl_m: alt, ..GpsOut::default() },
+        };
+        let health = SensorHealth { gyro: fresh(0), accel: fresh(1), mag: fresh(2), baro: fresh(3), gps: gps.fix };
+        let estimator = self.sim.estimator_status().unwrap_or(EstimatorStatus {
+            flags: SolutionFlags(
+                SolutionFlags::ATTITUDE
+                    | SolutionFlags::VELOCITY_HORIZ
+                    | SolutionFlags::VELOCITY_VERT
+                    | SolutionFlags::POS_HORIZ_REL
+                    | SolutionFlags::POS_HORIZ_ABS
+                    | SolutionFlags::POS_VERT_ABS
+                    | SolutionFlags::PRED_POS_HORIZ_REL
+                    | SolutionFlags::PRED_POS_HORIZ_ABS,
+            ),
+            gps_age_s: 0.0,
+            ..EstimatorStatus::default()
+        });
+        let b = &self.battery;
+        let battery = BatteryOut {
+            voltage_v: b.voltage_v,
+            current_a: b.current_a,
+            consumed_mah: self.sim.battery().map(|battery| battery.drawn_mah()),
+            remaining: b.remaining,
+            monitor_ok: b.monitor_ok,
         };
         Snapshot {
             time_boot_ms: (self.sim_s() * 1000.0) as u32,
@@ -104,11 +193,11 @@ impl Sim {
             rotor_count: n,
             mode: c.mode(),
             armed: c.armed(),
-            p_n_m: s.p_n_m,
-            v_n_mps: view.v_n_mps,
-            rpy_rad: euler_rpy(&s.q_nb),
+            p_n_m: e.p_n_m,
+            v_n_mps: e.v_n_mps,
+            rpy_rad: euler_rpy(&e.q_nb),
             q_nb_wxyz: [q.w, q.i, q.j, q.k],
-            w_b_radps: s.w_b_radps,
+            w_b_radps: e.w_b_radps,
             lat_deg: lat,
             lon_deg: lon,
             alt_amsl_m: alt,
@@ -118,8 +207,10 @@ impl Sim {
             home_p_n_m: c.home_n_m(),
             landed_state: c.landed_state(),
             prearm_ok: c.armed() || c.prearm(&view).is_ok(),
-            battery_v: c.battery_v(),
-            battery_remaining_pct: c.battery_remaining_pct().round() as i8,
+            battery,
+            health,
+            gps,
+            estimator,
             throttle_pct: (100.0 * speeds.iter().sum::<f64>() / (n as f64 * max)) as u16,
             output_pwm: self
                 .outputs
@@ -127,8 +218,7 @@ impl Sim {
                 .iter()
                 .copied()
                 .chain(
-                    (OUTPUTS..n)
-                        .map(|i| (1000.0 + 1000.0 * (self.inputs.rotor_cmd_radps[i] / max).clamp(0.0, 1.0)) as u16),
+                    (OUTPUTS..n).map(|i| (1000.0 + 1000.0 * (inputs.rotor_cmd_radps[i] / max).clamp(0.0, 1.0)) as u16),
                 )
                 .collect(),
             mission_seq: seq,
@@ -233,7 +323,13 @@ impl Sim {
                 if !id::STREAMABLE.contains(&message_id) {
                     return (CommandResult::Denied, None);
                 }
-                let default = DEFAULT_RATES_HZ.iter().find(|(m, _)| *m == message_id).map_or(0.0, |(_, hz)| 1.0 / hz);
+                let onboard = link == ONBOARD_LINK;
+                let default = ONBOARD_RATES_HZ
+                    .iter()
+                    .filter(|_| onboard)
+                    .chain(&DEFAULT_RATES_HZ)
+                    .find(|(m, _)| *m == message_id)
+                    .map_or(0.0, |(_, hz)| 1.0 / hz);
                 let interval_s = match interval {
                     Interval::Off => 0.0,
                     Interval::Default => default,

@@ -444,3 +444,26 @@ fn a_flight_log_of_the_vehicle_analysed_against_its_own_airframe_adds_nothing() 
     assert_eq!(json["effects_added"], serde_json::json!([]), "{}", String::from_utf8_lossy(&analysed.stderr));
     assert_eq!(json["refused"], serde_json::json!([]), "{json}");
 }
+
+/// Instances 40..49 are the realism tests' (failure injection, wind, estimation).
+#[test]
+fn mavsdk_failure_each_x8_rotor_off_holds_within_1_5_m_and_lands_on_seven() {
+    let speedup = 10.0;
+    let v = Vehicle::start(instance(40), speedup, &[]);
+    let extra = ["--airframe".to_string(), "x8".to_string()];
+    let out = assert_client_passes("mavsdk_failure.py", &v, speedup, &extra, Duration::from_secs(150));
+    assert_eq!(out.lines().filter(|l| l.contains("of the hover point")).count(), 8, "{out}");
+    let (status, stderr) = v.stop();
+    assert!(status.success(), "{status}\n{stderr}");
+}
+
+#[test]
+fn mavsdk_failure_quad_x_rotor_off_goes_down_and_the_process_lives() {
+    let speedup = 10.0;
+    let quad = repo_path("airframes/quad_x.toml");
+    let v = Vehicle::start(instance(41), speedup, &["--airframe", quad.to_str().unwrap()]);
+    let extra = ["--airframe".to_string(), "quad".to_string()];
+    assert_client_passes("mavsdk_failure.py", &v, speedup, &extra, Duration::from_secs(90));
+    let (status, stderr) = v.stop();
+    assert!(status.success(), "the vehicle exits cleanly after the fall: {status}\n{stderr}");
+}

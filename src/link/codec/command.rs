@@ -27,6 +27,7 @@ mod cmd {
     pub const DO_SET_MISSION_CURRENT: u16 = 224;
     pub const MISSION_START: u16 = 300;
     pub const COMPONENT_ARM_DISARM: u16 = 400;
+    pub const INJECT_FAILURE: u16 = 420;
     pub const GET_HOME_POSITION: u16 = 410;
     pub const GET_MESSAGE_INTERVAL: u16 = 510;
     pub const SET_MESSAGE_INTERVAL: u16 = 511;
@@ -205,6 +206,9 @@ pub enum VehicleCommand {
     SetActuators {
         values: [Option<f64>; 6],
     },
+    /// INJECT_FAILURE: p1 the unit, p2 the type, p3 the instance (0: all). None: a unit or type
+    /// the simulator does not model (answered UNSUPPORTED when injection is enabled).
+    InjectFailure(Option<crate::simulation::Failure>),
     SetMessageInterval {
         message_id: u32,
         interval: Interval,
@@ -262,6 +266,7 @@ impl Command {
             VehicleCommand::SetHome(_) => cmd::DO_SET_HOME,
             VehicleCommand::FlightTermination { .. } => cmd::DO_FLIGHTTERMINATION,
             VehicleCommand::SetActuators { .. } => cmd::DO_SET_ACTUATOR,
+            VehicleCommand::InjectFailure(_) => cmd::INJECT_FAILURE,
             VehicleCommand::SetMessageInterval { .. } => cmd::SET_MESSAGE_INTERVAL,
             VehicleCommand::GetMessageInterval { .. } => cmd::GET_MESSAGE_INTERVAL,
             VehicleCommand::RequestMessage { .. } => cmd::REQUEST_MESSAGE,
@@ -398,6 +403,21 @@ fn decode(id: u16, p: &[f64; 7], frame: Option<u8>) -> VehicleCommand {
             }
         }
         cmd::DO_FLIGHTTERMINATION => C::FlightTermination { terminate: p[0] > 0.5 },
+        // p1 FAILURE_UNIT, p2 FAILURE_TYPE, p3 instance, rounded as PX4 does (`(int)(p + 0.5)`).
+        cmd::INJECT_FAILURE => {
+            use crate::simulation::{Failure, FailureKind, FailureUnit};
+            let small = |x: f64| (x.is_finite() && (0.0..=255.0).contains(&x)).then(|| (x + 0.5) as u8);
+            let failure = match (small(p[0]), small(p[1]), small(p[2])) {
+                (Some(unit), Some(kind), Some(instance)) => {
+                    match (FailureUnit::from_mavlink(unit), FailureKind::from_mavlink(kind)) {
+                        (Some(unit), Some(kind)) => Some(Failure { unit, instance, kind }),
+                        _ => None,
+                    }
+                }
+                _ => None,
+            };
+            C::InjectFailure(failure)
+        }
         // p1..p6 actuators 1..6 of the set (NaN, or COMMAND_INT's INT32_MAX: unchanged; COMMAND_INT
         // x/y are the value·1e7), p7 the set index (only set 1, index 0, exists).
         cmd::DO_SET_ACTUATOR => {

@@ -22,7 +22,7 @@ pub mod telemetry;
 pub use command::{Altitude, Command, CommandResult, HomeRequest, Horizontal, Interval, VehicleCommand};
 pub use mission::{ItemPosition, MissionCommand, MissionItem, MissionMessage, MissionResult, MissionType};
 pub use offboard::{AttitudeSetpointIn, AttitudeTargetIn, OffboardSetpoint, PositionTarget, SetpointFrame};
-pub use telemetry::{Imu, PositionTargetOut, Snapshot, Truth};
+pub use telemetry::{BatteryOut, GpsOut, Imu, PositionTargetOut, SensorHealth, Snapshot, Truth};
 
 use super::mode::FlightMode;
 use super::wire::Frame;
@@ -55,16 +55,19 @@ pub mod id {
     pub const COMMAND_LONG: u32 = 76;
     pub const COMMAND_ACK: u32 = 77;
     pub const POSITION_TARGET_LOCAL_NED: u32 = 85;
+    pub const HIGHRES_IMU: u32 = 105;
+    pub const SIM_STATE: u32 = 108;
     pub const HIL_STATE_QUATERNION: u32 = 115;
     pub const BATTERY_STATUS: u32 = 147;
     pub const AUTOPILOT_VERSION: u32 = 148;
+    pub const ESTIMATOR_STATUS: u32 = 230;
     pub const STATUSTEXT: u32 = 253;
     pub const HOME_POSITION: u32 = 242;
     pub const EXTENDED_SYS_STATE: u32 = 245;
     pub const PROTOCOL_VERSION: u32 = 300;
     pub const ACTUATOR_OUTPUT_STATUS: u32 = 375;
     /// Every id `telemetry::stream_payload` can build from a snapshot.
-    pub const STREAMABLE: [u32; 19] = [
+    pub const STREAMABLE: [u32; 22] = [
         HEARTBEAT,
         SYS_STATUS,
         SYSTEM_TIME,
@@ -84,6 +87,9 @@ pub mod id {
         HIL_STATE_QUATERNION,
         SCALED_IMU,
         ACTUATOR_OUTPUT_STATUS,
+        HIGHRES_IMU,
+        SIM_STATE,
+        ESTIMATOR_STATUS,
     ];
 }
 

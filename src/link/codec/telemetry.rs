@@ -2,13 +2,16 @@
 //! commands or missions (parameters, STATUSTEXT, message intervals, PING, TIMESYNC, FTP).
 
 use super::{id, padded, ParamType};
+use crate::estimator::{EstimatorStatus, SolutionFlags};
 use crate::link::mode::FlightMode;
 use crate::link::wire::Payload;
 use crate::math::Vec3;
 use mavlink::dialects::common::*;
 use mavlink::types::CharArray;
 
-/// Everything the telemetry streams report, taken from the vehicle once per send.
+/// Everything the telemetry streams report, taken from the vehicle once per send. The attitude,
+/// position and velocity are the vehicle's estimate (what its autopilot flies on); `truth` is the
+/// simulated truth (SIM_STATE, HIL_STATE_QUATERNION).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Snapshot {
     pub time_boot_ms: u32,
@@ -35,8 +38,12 @@ pub struct Snapshot {
     pub home_p_n_m: Vec3,
     pub landed_state: MavLandedState,
     pub prearm_ok: bool,
-    pub battery_v: f64,
-    pub battery_remaining_pct: i8,
+    pub battery: BatteryOut,
+    /// The sensors that deliver data (SYS_STATUS health).
+    pub health: SensorHealth,
+    pub gps: GpsOut,
+    /// The estimator's status (ESTIMATOR_STATUS).
+    pub estimator: EstimatorStatus,
     /// Throttle 0..100 (mean rotor speed over the maximum).
     pub throttle_pct: u16,
     /// The PWM outputs, µs (0 = disabled): the eight main outputs, then one per rotor beyond
@@ -48,10 +55,57 @@ pub struct Snapshot {
     /// The offboard/auto target, when one is active.
     pub target: Option<PositionTargetOut>,
     pub sysid: u8,
-    /// The physics' true state, whatever the autopilot estimates (HIL_STATE_QUATERNION).
+    /// The physics' true state, whatever the autopilot estimates (HIL_STATE_QUATERNION,
+    /// SIM_STATE).
     pub truth: Truth,
-    /// What the IMU reads (SCALED_IMU).
+    /// What the sensors read last (SCALED_IMU, HIGHRES_IMU).
     pub imu: Imu,
+}
+
+/// The battery monitor's report (BATTERY_STATUS, SYS_STATUS).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BatteryOut {
+    pub voltage_v: f64,
+    pub current_a: f64,
+    /// Charge drawn since boot, mAh (None: not counted).
+    pub consumed_mah: Option<f64>,
+    /// Remaining, 0..1.
+    pub remaining: f64,
+    /// False: the monitor does not report (the numbers are then sent as unknown).
+    pub monitor_ok: bool,
+}
+
+/// Which sensors deliver data (a failed-off sensor stops; stuck or garbage ones still deliver).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SensorHealth {
+    pub gyro: bool,
+    pub accel: bool,
+    pub mag: bool,
+    pub baro: bool,
+    pub gps: bool,
+}
+
+impl SensorHealth {
+    pub const ALL: SensorHealth = SensorHealth { gyro: true, accel: true, mag: true, baro: true, gps: true };
+}
+
+/// The GPS receiver's last report (GPS_RAW_INT).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GpsOut {
+    /// 0: no fix (the receiver reports nothing), else a 3D fix.
+    pub fix: bool,
+    pub satellites: u8,
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub alt_amsl_m: f64,
+    pub v_n_mps: Vec3,
+    /// Horizontal and vertical dilution of precision, ×100 (eph, epv).
+    pub eph: u16,
+    pub epv: u16,
+    /// 1σ accuracies: horizontal, vertical (m), speed (m/s).
+    pub h_acc_m: f64,
+    pub v_acc_m: f64,
+    pub vel_acc_mps: f64,
 }
 
 /// The true state of the simulated vehicle.
@@ -59,6 +113,8 @@ pub struct Snapshot {
 pub struct Truth {
     /// Attitude (w, x, y, z), body → NED.
     pub q_nb_wxyz: [f64; 4],
+    /// The same as roll, pitch, yaw, rad.
+    pub rpy_rad: Vec3,
     pub w_b_radps: Vec3,
     pub v_n_mps: Vec3,
     pub lat_deg: f64,
@@ -68,13 +124,21 @@ pub struct Truth {
     pub f_b_mps2: Vec3,
 }
 
-/// One IMU sample: specific force and body rates (body frame) and the magnetic field.
+/// One IMU sample: specific force and body rates (body frame), the magnetic field and the
+/// barometer.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Imu {
     pub f_b_mps2: Vec3,
     pub w_b_radps: Vec3,
     /// Magnetic field in the body frame, gauss.
     pub mag_b_gauss: Vec3,
+    /// Barometric altitude, m AMSL.
+    pub baro_alt_amsl_m: f64,
+}
+
+/// Static pressure at `alt_amsl_m` in the standard atmosphere (ISA troposphere), hPa.
+pub fn isa_pressure_hpa(alt_amsl_m: f64) -> f64 {
+    1013.25 * (1.0 - 2.25577e-5 * alt_amsl_m).powf(5.25588)
 }
 
 /// What POSITION_TARGET_LOCAL_NED reports.
@@ -155,6 +219,15 @@ fn clamp_i16(x: f64) -> i16 {
 /// Standard gravity, m/s² (the mG of SCALED_IMU and HIL_STATE_QUATERNION).
 const G0_MPS2: f64 = 9.80665;
 
+/// BATTERY_STATUS/SYS_STATUS battery_remaining: percent, −1 when the monitor does not report.
+fn battery_pct(b: &BatteryOut) -> i8 {
+    if b.monitor_ok {
+        (b.remaining * 100.0).round().clamp(0.0, 100.0) as i8
+    } else {
+        -1
+    }
+}
+
 /// An acceleration in milli-g.
 fn milli_g(a_mps2: f64) -> i16 {
     clamp_i16(a_mps2 / G0_MPS2 * 1000.0)
@@ -172,15 +245,30 @@ pub fn stream_payload(message_id: u32, s: &Snapshot) -> Option<Payload> {
             if s.prearm_ok {
                 health |= MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
             }
+            let h = &s.health;
+            for (ok, bit) in [
+                (h.gyro, MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_GYRO),
+                (h.accel, MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_ACCEL),
+                (h.mag, MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_MAG),
+                (h.baro, MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE),
+                (h.gps, MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS),
+                (s.battery.monitor_ok, MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_BATTERY),
+                (s.estimator.flags.has(SolutionFlags::ATTITUDE), MavSysStatusSensor::MAV_SYS_STATUS_AHRS),
+            ] {
+                if !ok {
+                    health.remove(bit);
+                }
+            }
             let present = SENSORS | MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
+            let b = &s.battery;
             MavMessage::SYS_STATUS(SYS_STATUS_DATA {
                 onboard_control_sensors_present: present,
                 onboard_control_sensors_enabled: present,
                 onboard_control_sensors_health: health,
                 load: 100,
-                voltage_battery: (s.battery_v * 1000.0) as u16,
-                current_battery: -1,
-                battery_remaining: s.battery_remaining_pct,
+                voltage_battery: if b.monitor_ok { (b.voltage_v * 1000.0) as u16 } else { u16::MAX },
+                current_battery: if b.monitor_ok { clamp_i16(b.current_a * 100.0) } else { -1 },
+                battery_remaining: battery_pct(b),
                 // The generated Default of a bitflags type is its first flag, not empty.
                 onboard_control_sensors_present_extended: MavSysStatusSensorExtended::empty(),
                 onboard_control_sensors_enabled_extended: MavSysStatusSensorExtended::empty(),
@@ -192,23 +280,25 @@ pub fn stream_payload(message_id: u32, s: &Snapshot) -> Option<Payload> {
             MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA { time_unix_usec: s.time_unix_us, time_boot_ms: t })
         }
         id::GPS_RAW_INT => {
-            let ground_speed = (s.v_n_mps.x.hypot(s.v_n_mps.y) * 100.0) as u16;
-            let cog = (s.v_n_mps.y.atan2(s.v_n_mps.x).to_degrees().rem_euclid(360.0) * 100.0) as u16;
+            let g = &s.gps;
+            let ground_speed = (g.v_n_mps.x.hypot(g.v_n_mps.y) * 100.0) as u16;
+            let cog = (g.v_n_mps.y.atan2(g.v_n_mps.x).to_degrees().rem_euclid(360.0) * 100.0) as u16;
+            let mm = |m: f64| (m * 1000.0).round().clamp(0.0, f64::from(u32::MAX)) as u32;
             MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
                 time_usec: u64::from(t) * 1000,
-                lat: lat_lon_e7(s.lat_deg),
-                lon: lat_lon_e7(s.lon_deg),
-                alt: (s.alt_amsl_m * 1000.0) as i32,
-                eph: 70,
-                epv: 90,
+                lat: lat_lon_e7(g.lat_deg),
+                lon: lat_lon_e7(g.lon_deg),
+                alt: (g.alt_amsl_m * 1000.0) as i32,
+                eph: if g.fix { g.eph } else { u16::MAX },
+                epv: if g.fix { g.epv } else { u16::MAX },
                 vel: ground_speed,
                 cog,
-                fix_type: GpsFixType::GPS_FIX_TYPE_3D_FIX,
-                satellites_visible: 16,
-                alt_ellipsoid: (s.alt_amsl_m * 1000.0) as i32,
-                h_acc: 300,
-                v_acc: 500,
-                vel_acc: 100,
+                fix_type: if g.fix { GpsFixType::GPS_FIX_TYPE_3D_FIX } else { GpsFixType::GPS_FIX_TYPE_NO_FIX },
+                satellites_visible: g.satellites,
+                alt_ellipsoid: (g.alt_amsl_m * 1000.0) as i32,
+                h_acc: mm(g.h_acc_m),
+                v_acc: mm(g.v_acc_m),
+                vel_acc: mm(g.vel_acc_mps * 10.0) / 100,
                 hdg_acc: 0,
                 yaw: 0,
             })
@@ -317,18 +407,23 @@ pub fn stream_payload(message_id: u32, s: &Snapshot) -> Option<Payload> {
             })
         }
         id::BATTERY_STATUS => {
+            let b = &s.battery;
             let mut voltages = [u16::MAX; 10];
-            voltages[0] = (s.battery_v * 1000.0) as u16;
+            if b.monitor_ok {
+                // The pack voltage in the first cell's place (PX4 does the same without per-cell
+                // measurement), capped below the "unknown" marker.
+                voltages[0] = (b.voltage_v * 1000.0).round().clamp(0.0, 65534.0) as u16;
+            }
             MavMessage::BATTERY_STATUS(BATTERY_STATUS_DATA {
-                current_consumed: -1,
+                current_consumed: b.consumed_mah.filter(|_| b.monitor_ok).map_or(-1, |m| m.round() as i32),
                 energy_consumed: -1,
                 temperature: i16::MAX,
                 voltages,
-                current_battery: -1,
+                current_battery: if b.monitor_ok { clamp_i16(b.current_a * 100.0) } else { -1 },
                 id: 0,
                 battery_function: MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
                 mavtype: MavBatteryType::MAV_BATTERY_TYPE_LIPO,
-                battery_remaining: s.battery_remaining_pct,
+                battery_remaining: battery_pct(b),
                 time_remaining: 0,
                 charge_state: MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK,
                 voltages_ext: [0; 4],
@@ -410,6 +505,75 @@ pub fn stream_payload(message_id: u32, s: &Snapshot) -> Option<Payload> {
                 zmag: milli(i.mag_b_gauss.z),
                 // 0: the IMU gives no temperature.
                 temperature: 0,
+            })
+        }
+        id::HIGHRES_IMU => {
+            let i = &s.imu;
+            MavMessage::HIGHRES_IMU(HIGHRES_IMU_DATA {
+                time_usec: u64::from(t) * 1000,
+                xacc: f(i.f_b_mps2.x),
+                yacc: f(i.f_b_mps2.y),
+                zacc: f(i.f_b_mps2.z),
+                xgyro: f(i.w_b_radps.x),
+                ygyro: f(i.w_b_radps.y),
+                zgyro: f(i.w_b_radps.z),
+                xmag: f(i.mag_b_gauss.x),
+                ymag: f(i.mag_b_gauss.y),
+                zmag: f(i.mag_b_gauss.z),
+                abs_pressure: f(isa_pressure_hpa(i.baro_alt_amsl_m)),
+                diff_pressure: 0.0,
+                pressure_alt: f(i.baro_alt_amsl_m),
+                temperature: 25.0,
+                // Accelerometer, gyro, magnetometer, absolute pressure, pressure altitude,
+                // temperature (bits 0-8, 9, 11, 12), as PX4 marks a full sample.
+                fields_updated: HighresImuUpdatedFlags::from_bits_truncate(0b1_1011_1111_1111),
+                id: 0,
+            })
+        }
+        id::SIM_STATE => {
+            let g = &s.truth;
+            let [w, x, y, z] = g.q_nb_wxyz;
+            let rpy = g.rpy_rad;
+            MavMessage::SIM_STATE(SIM_STATE_DATA {
+                q1: f(w),
+                q2: f(x),
+                q3: f(y),
+                q4: f(z),
+                roll: f(rpy.x),
+                pitch: f(rpy.y),
+                yaw: f(rpy.z),
+                xacc: f(g.f_b_mps2.x),
+                yacc: f(g.f_b_mps2.y),
+                zacc: f(g.f_b_mps2.z),
+                xgyro: f(g.w_b_radps.x),
+                ygyro: f(g.w_b_radps.y),
+                zgyro: f(g.w_b_radps.z),
+                lat: f(g.lat_deg),
+                lon: f(g.lon_deg),
+                alt: f(g.alt_amsl_m),
+                // The truth has no error.
+                std_dev_horz: 0.0,
+                std_dev_vert: 0.0,
+                vn: f(g.v_n_mps.x),
+                ve: f(g.v_n_mps.y),
+                vd: f(g.v_n_mps.z),
+                lat_int: lat_lon_e7(g.lat_deg),
+                lon_int: lat_lon_e7(g.lon_deg),
+            })
+        }
+        id::ESTIMATOR_STATUS => {
+            let e = &s.estimator;
+            MavMessage::ESTIMATOR_STATUS(ESTIMATOR_STATUS_DATA {
+                time_usec: u64::from(t) * 1000,
+                flags: EstimatorStatusFlags::from_bits_truncate(e.flags.0),
+                vel_ratio: f(e.vel_ratio),
+                pos_horiz_ratio: f(e.pos_horiz_ratio),
+                pos_vert_ratio: f(e.pos_vert_ratio),
+                mag_ratio: f(e.mag_ratio),
+                hagl_ratio: 0.0,
+                tas_ratio: 0.0,
+                pos_horiz_accuracy: f(e.pos_horiz_accuracy_m),
+                pos_vert_accuracy: f(e.pos_vert_accuracy_m),
             })
         }
         id::PROTOCOL_VERSION => MavMessage::PROTOCOL_VERSION(PROTOCOL_VERSION_DATA {

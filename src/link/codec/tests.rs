@@ -11,14 +11,34 @@ fn round_trip(payload: &Payload) -> MavMessage {
 
 #[test]
 fn generated_defaults_do_not_leak_bogus_flags() {
-    let s = Snapshot { battery_v: 16.0, prearm_ok: true, ..Default::default() };
+    let battery = BatteryOut { voltage_v: 16.0, remaining: 0.5, monitor_ok: true, ..Default::default() };
+    let estimator =
+        crate::estimator::EstimatorStatus { flags: crate::estimator::SolutionFlags(0x3ff), ..Default::default() };
+    let s = Snapshot { battery, prearm_ok: true, health: SensorHealth::ALL, estimator, ..Default::default() };
     let MavMessage::SYS_STATUS(st) = round_trip(&stream_payload(id::SYS_STATUS, &s).unwrap()) else { panic!() };
     assert!(st.onboard_control_sensors_present_extended.is_empty());
     assert!(st.onboard_control_sensors_health.contains(MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK));
     assert!(st.onboard_control_sensors_health.contains(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS));
     let MavMessage::BATTERY_STATUS(b) = round_trip(&stream_payload(id::BATTERY_STATUS, &s).unwrap()) else { panic!() };
     assert!(b.fault_bitmask.is_empty());
-    assert_eq!(b.voltages[0], 16000);
+    assert_eq!((b.voltages[0], b.battery_remaining), (16000, 50));
+}
+
+#[test]
+fn a_failed_sensor_or_battery_monitor_shows_in_the_health_bits() {
+    let battery = BatteryOut { voltage_v: 16.0, remaining: 0.5, monitor_ok: false, ..Default::default() };
+    let health = SensorHealth { gps: false, ..SensorHealth::ALL };
+    let s = Snapshot { battery, prearm_ok: true, health, ..Default::default() };
+    let MavMessage::SYS_STATUS(st) = round_trip(&stream_payload(id::SYS_STATUS, &s).unwrap()) else { panic!() };
+    let h = st.onboard_control_sensors_health;
+    assert!(!h.contains(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS));
+    assert!(!h.contains(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_BATTERY));
+    assert!(h.contains(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_GYRO));
+    assert_eq!((st.voltage_battery, st.battery_remaining), (u16::MAX, -1));
+    let MavMessage::BATTERY_STATUS(b) = round_trip(&stream_payload(id::BATTERY_STATUS, &s).unwrap()) else { panic!() };
+    assert_eq!((b.voltages[0], b.battery_remaining, b.current_battery), (u16::MAX, -1, -1));
+    let MavMessage::GPS_RAW_INT(g) = round_trip(&stream_payload(id::GPS_RAW_INT, &s).unwrap()) else { panic!() };
+    assert_eq!(g.fix_type, GpsFixType::GPS_FIX_TYPE_NO_FIX);
 }
 
 #[test]

@@ -12,6 +12,14 @@ impl Commander {
         if !view.healthy {
             return Err("state estimate not finite".into());
         }
+        // PX4's "ekf2 missing data" and "horizontal position estimate not valid".
+        let e = view.estimate;
+        if !(e.attitude_ok && e.vertical_ok) {
+            return Err("attitude and height estimate not valid".into());
+        }
+        if !e.horizontal_ok {
+            return Err("horizontal position estimate not valid".into());
+        }
         if self.terminated {
             return Err("flight terminated".into());
         }

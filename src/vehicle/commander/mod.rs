@@ -14,16 +14,16 @@
 //! - `follow`: Follow Me, from FOLLOW_TARGET reports;
 //! - `failsafe`: offboard loss and ground-station (data link) loss;
 //! - `landing`: landing and takeoff detection, auto-disarm, the landed state;
-//! - `battery`: the simulated battery's charge;
-//! - `actuators`: actuator set 1 (DO_SET_ACTUATOR).
+//! - `actuators`: actuator set 1 (DO_SET_ACTUATOR);
+//! - `failure`: failure injection (INJECT_FAILURE), gated by SYS_FAILURE_EN.
 //!
 //! A new concern (a geofence, failure injection, another mode) is one more file with its state
 //! struct and its `impl Commander`, called from [`Commander::handle`] or [`Commander::tick`].
 
 mod actuators;
 mod arming;
-mod battery;
 mod failsafe;
+mod failure;
 mod follow;
 pub mod geo;
 mod landing;
@@ -78,6 +78,45 @@ pub struct View {
     pub healthy: bool,
     /// The autopilot's collective throttle.
     pub throttle: Throttle,
+    /// What the battery monitor reports.
+    pub battery: BatteryView,
+    /// What the estimator says of its own solution.
+    pub estimate: EstimateHealth,
+}
+
+/// The battery as its monitor reports it (BATTERY_STATUS, SYS_STATUS and the low-battery checks
+/// read this). After a monitor failure the numbers are the last ones it reported.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BatteryView {
+    /// Loaded pack voltage, V.
+    pub voltage_v: f64,
+    /// Pack current, A.
+    pub current_a: f64,
+    /// Charge remaining, 0..1.
+    pub remaining: f64,
+    /// The monitor reports (false after a SYSTEM_BATTERY failure).
+    pub monitor_ok: bool,
+}
+
+impl BatteryView {
+    /// A full 4S pack at rest.
+    pub const FULL: BatteryView = BatteryView { voltage_v: 16.8, current_a: 0.0, remaining: 1.0, monitor_ok: true };
+}
+
+/// The estimator's own view of its solution (ESTIMATOR_STATUS' solution flags, in short).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EstimateHealth {
+    pub attitude_ok: bool,
+    /// Horizontal position and velocity good to fly on (GPS fused recently).
+    pub horizontal_ok: bool,
+    pub vertical_ok: bool,
+}
+
+impl EstimateHealth {
+    /// Every part good (the ideal sensors' estimate is the truth).
+    pub const GOOD: EstimateHealth = EstimateHealth { attitude_ok: true, horizontal_ok: true, vertical_ok: true };
+    /// Nothing yet (before the filter has initialised).
+    pub const NONE: EstimateHealth = EstimateHealth { attitude_ok: false, horizontal_ok: false, vertical_ok: false };
 }
 
 /// The autopilot's collective throttle as the land detector reads it: normalized motor commands
@@ -118,6 +157,8 @@ pub enum Event {
     Landed,
     /// The flight was terminated (rotors off until a forced arm).
     Terminated,
+    /// A failure to inject into the simulated vehicle (the commander forgets it at once).
+    FailureInjected(crate::simulation::Failure),
 }
 
 /// What one control tick decided.
@@ -165,7 +206,6 @@ pub struct Commander {
     landing: landing::Landing,
     /// The target of the last tick (the land detector reads what was commanded).
     last_target: Target,
-    battery: battery::Battery,
     actuators: actuators::Actuators,
     events: Vec<Event>,
 }
@@ -192,7 +232,6 @@ impl Commander {
             failsafe: failsafe::Failsafe::default(),
             landing: landing::Landing::default(),
             last_target: Target::Off,
-            battery: battery::Battery::default(),
             actuators: actuators::Actuators::default(),
             events: Vec::new(),
         }
@@ -318,6 +357,7 @@ impl Commander {
             C::ChangeSpeed { speed_mps } => self.change_speed(speed_mps),
             C::SetHome(request) => self.set_home(request, view, out),
             C::SetActuators { values } => self.set_actuators(values),
+            C::InjectFailure(failure) => self.inject_failure(failure, out),
             C::FlightTermination { terminate } => {
                 if terminate {
                     self.terminate(None, out);
@@ -333,11 +373,10 @@ impl Commander {
         }
     }
 
-    /// One control tick (every physics step): protocol retries, the battery, failsafes, landing
-    /// detection, the mission, and the autopilot's target.
+    /// One control tick (every physics step): protocol retries, failsafes, landing detection, the
+    /// mission, and the autopilot's target.
     pub fn tick(&mut self, now: Now, dt_s: f64, view: &View, out: &mut Vec<Reply>) -> Tick {
         self.mission.tick(now.link_s, out);
-        self.drain_battery(now);
         let target = self.target(now, dt_s, view, out);
         self.last_target = target;
         Tick { target, events: std::mem::take(&mut self.events) }

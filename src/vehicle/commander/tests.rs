@@ -28,6 +28,8 @@ fn ground() -> View {
         on_ground: true,
         healthy: true,
         throttle: IDLE,
+        battery: BatteryView::FULL,
+        estimate: EstimateHealth::GOOD,
     }
 }
 
