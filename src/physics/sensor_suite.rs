@@ -146,6 +146,14 @@ impl SuiteSpec {
     }
 }
 
+/// What the IMU truly undergoes: body rates and specific force (non-gravitational force / mass),
+/// body frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImuMotion {
+    pub w_b_radps: Vec3,
+    pub f_b_mps2: Vec3,
+}
+
 /// One GPS fix in the local frame (NED about home).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GpsFix {
@@ -311,18 +319,25 @@ impl SensorSuite {
     /// Samples every sensor due at `state.t_s`. `inputs` are the step's inputs (the accelerometer
     /// feels the forces they make).
     pub fn sample(&mut self, model: &Model, state: &State, inputs: &Inputs) -> Readings {
+        let motion = ImuMotion { w_b_radps: state.w_b_radps, f_b_mps2: model.specific_force_b(state, inputs) };
+        self.sample_moving(model, state, &motion)
+    }
+
+    /// [`SensorSuite::sample`] with the IMU's true motion given: what the gyro and accelerometer
+    /// measure over the last step when it is not the state's instant value (a touchdown, which the
+    /// ground contact completes within one step: the IMU then feels the rotation and the
+    /// deceleration of that step, as a real one feels the impact).
+    pub fn sample_moving(&mut self, model: &Model, state: &State, motion: &ImuMotion) -> Readings {
         let t = state.t_s;
         let mut out = Readings { t_s: t, ..Readings::default() };
         let s = self.spec;
         if self.clocks[0].due(t) {
             let gyro =
-                state.w_b_radps + model.gyro_bias_b_radps + self.gyro_bias_radps + self.gauss3(s.gyro_std_radps());
+                motion.w_b_radps + model.gyro_bias_b_radps + self.gyro_bias_radps + self.gauss3(s.gyro_std_radps());
             out.gyro_b_radps =
                 self.publish(SensorUnit::Gyro, gyro, self.last.gyro_b_radps, |me| me.uniform3(2000f64.to_radians()));
-            let accel = model.specific_force_b(state, inputs)
-                + model.accel_bias_b_mps2
-                + self.accel_bias_mps2
-                + self.gauss3(s.accel_std_mps2());
+            let accel =
+                motion.f_b_mps2 + model.accel_bias_b_mps2 + self.accel_bias_mps2 + self.gauss3(s.accel_std_mps2());
             out.accel_b_mps2 =
                 self.publish(SensorUnit::Accel, accel, self.last.accel_b_mps2, |me| me.uniform3(16.0 * G0));
         }

@@ -15,7 +15,7 @@ use crate::autopilot::Estimate;
 use crate::estimator::{Ekf, EkfConfig, EstimatorStatus};
 use crate::math::Vec3;
 use crate::physics::battery::Battery;
-use crate::physics::sensor_suite::{Readings, SensorFault, SensorSuite, SensorUnit, SuiteSpec};
+use crate::physics::sensor_suite::{ImuMotion, Readings, SensorFault, SensorSuite, SensorUnit, SuiteSpec};
 use crate::physics::sensors::{Reading, SensorNoise, Sensors};
 use crate::physics::wind::Turbulence;
 use crate::physics::{step, CommandDelay, Inputs, Model, RotorFault, State, StepError, MAX_ROTORS};
@@ -83,6 +83,19 @@ pub struct Simulation {
     next_failure: usize,
     /// The actuator's pure delay (`[rotors] actuator_delay_s`) between command and motor.
     delay: CommandDelay,
+    /// The IMU's motion over a step that ended in a touchdown.
+    touchdown: Option<ImuMotion>,
+}
+
+/// What the IMU feels over a step from `before` (airborne) to `after` (on the ground): the
+/// rotation that levelled the body and the deceleration that stopped it, as averages over the
+/// step (so that the estimator, integrating them, follows the body to rest).
+fn touchdown_motion(model: &Model, before: &State, after: &State, dt_s: f64) -> ImuMotion {
+    let turn = before.q_nb.inverse() * after.q_nb;
+    let w_b_radps = turn.scaled_axis() / dt_s;
+    let a_n_mps2 = (after.v_n_mps() - before.v_n_mps()) / dt_s;
+    let f_n_mps2 = a_n_mps2 - Vec3::new(0.0, 0.0, model.gravity_mps2);
+    ImuMotion { w_b_radps, f_b_mps2: after.q_nb.inverse_transform_vector(&f_n_mps2) }
 }
 
 impl Simulation {
@@ -125,6 +138,7 @@ impl Simulation {
             schedule: Vec::new(),
             next_failure: 0,
             delay: CommandDelay::new(model.actuator_delay_s, start.rotor_speed_radps),
+            touchdown: None,
         };
         if let Some(sensors) = legacy {
             sim.legacy = Some(Self::sample_legacy(&mut sim, sensors));
@@ -206,6 +220,9 @@ impl Simulation {
         let applied = Inputs { rotor_cmd_radps: self.delay.apply(self.state.t_s, *rotor_cmd_radps), ..self.inputs };
         let next = step(&self.model, &self.state, &applied, self.dt_s)?;
         self.steps += 1;
+        // A touchdown levels and stops the body within the step; the IMU feels it.
+        self.touchdown = (!self.state.on_ground && next.on_ground)
+            .then(|| touchdown_motion(&self.model, &self.state, &next, self.dt_s));
         self.state = next;
         // Time counts steps (no float drift), as the scenarios always did.
         self.state.t_s = self.steps as f64 * self.dt_s;
@@ -222,7 +239,10 @@ impl Simulation {
     }
 
     fn sense(&mut self) {
-        self.readings = self.suite.sample(&self.model, &self.state, &self.inputs);
+        self.readings = match self.touchdown.take() {
+            Some(motion) => self.suite.sample_moving(&self.model, &self.state, &motion),
+            None => self.suite.sample(&self.model, &self.state, &self.inputs),
+        };
         if let Some(ekf) = self.ekf.as_mut() {
             ekf.update(&self.readings);
         }

@@ -57,6 +57,8 @@ pub struct Sim {
     pub(super) sensor_seen_s: [f64; 5],
     /// SIM_WIND_SPD, _DIR, _TURB as last applied to the model.
     wind_params: [f64; 3],
+    /// The last target was one the autopilot flies (not Off or Idle).
+    flying_target: bool,
     controller: Box<dyn Controller>,
     pub(super) commander: Commander,
     pub(super) links: Vec<Link>,
@@ -121,6 +123,7 @@ impl Sim {
             last_gps: None,
             sensor_seen_s: [0.0; 5],
             wind_params: [0.0; 3],
+            flying_target: false,
             controller,
             commander,
             links,
@@ -289,12 +292,21 @@ impl Sim {
         let view = self.view();
         let tick = self.commander.tick(now, DT_S, &view, &mut self.replies);
         self.on_events(&tick.events);
+        let was_flying = std::mem::replace(
+            &mut self.flying_target,
+            matches!(tick.target, Target::Fly { .. } | Target::Altitude(_) | Target::Attitude { .. }),
+        );
         let n = self.model().rotor_count;
         let rotor_max_radps = self.model().rotor_max_radps;
         let mut cmd = [0.0; MAX_ROTORS];
         match tick.target {
             Target::Off => self.throttle = 0.0,
             Target::Idle => {
+                if was_flying {
+                    // Landed (or about to be): integrators and reference start afresh, as PX4's
+                    // controllers reset theirs on the ground.
+                    self.controller.reset();
+                }
                 cmd[..n].fill(self.idle_radps);
                 self.throttle = self.idle_radps / rotor_max_radps;
             }
@@ -442,5 +454,99 @@ impl Sim {
     /// Receive counters of every link.
     pub fn counters(&self) -> Vec<Counters> {
         self.links.iter().map(|l| l.counters).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::airframe::Airframe;
+    use crate::link::codec::{Command, Request, VehicleCommand};
+    use crate::link::PeerId;
+
+    /// A vehicle without links, logging to `log`, typical sensors seeded by `seed`.
+    fn vehicle(seed: u64, log: &std::path::Path) -> Sim {
+        let config = Config { log: Some(log.to_path_buf()), seed, ..Config::new(Airframe::falcon_v5(), 1) };
+        let controller = super::super::control::for_airframe(&config.airframe).unwrap();
+        Sim::new(&config, controller, Vec::new()).unwrap()
+    }
+
+    fn command(sim: &mut Sim, command: VehicleCommand) {
+        let gcs = Client { peer: PeerId { link: 0, peer: 0 }, sysid: 255, compid: 190 };
+        let view = sim.view();
+        let events =
+            sim.commander.handle(sim.now(), gcs, Request::Command(Command::new(command)), &view, &mut sim.replies);
+        sim.on_events(&events);
+    }
+
+    fn set(sim: &mut Sim, param: Param, value: f64) {
+        sim.commander.params_mut().set(param, value).unwrap();
+        sim.apply_wind_params();
+    }
+
+    /// Arms at 0.2 s, takes off at 0.3 s, hovers in 8 m/s of wind with 2 m/s of turbulence, loses
+    /// rotor 3 at 8 s; returns the `--log` CSV of 15 s.
+    fn fly(seed: u64, name: &str) -> Vec<u8> {
+        let dir = std::env::temp_dir().join(format!("octosim-sim-{}-{name}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let log = dir.join("log.csv");
+        let mut sim = vehicle(seed, &log);
+        set(&mut sim, Param::SIM_WIND_SPD, 8.0);
+        set(&mut sim, Param::SIM_WIND_TURB, 2.0);
+        sim.commander.params_mut().set(Param::SYS_FAILURE_EN, 1.0).unwrap();
+        for k in 0..15_000 {
+            match k {
+                200 => command(&mut sim, VehicleCommand::Arm { force: false }),
+                300 => command(&mut sim, VehicleCommand::Takeoff { altitude: None, yaw_deg: None }),
+                8_000 => {
+                    let failure = crate::simulation::Failure {
+                        unit: crate::simulation::FailureUnit::Motor,
+                        instance: 3,
+                        kind: crate::simulation::FailureKind::Off,
+                    };
+                    command(&mut sim, VehicleCommand::InjectFailure(Some(failure)));
+                }
+                _ => {}
+            }
+            sim.step();
+        }
+        assert!(sim.commander.armed(), "armed and flying");
+        assert!(sim.sim.state().p_n_m.z < -2.0, "airborne at {:?}", sim.sim.state().p_n_m);
+        assert_eq!(sim.sim.inputs().rotor_faults.0[2], crate::physics::RotorFault::Off, "rotor 3 failed");
+        sim.finish().unwrap();
+        let bytes = std::fs::read(&log).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        bytes
+    }
+
+    #[test]
+    fn the_same_seed_and_commands_give_the_same_flight_bit_for_bit() {
+        let a = fly(7, "a");
+        let b = fly(7, "b");
+        assert!(a.len() > 1_000_000, "15 000 rows logged");
+        assert!(a == b, "two flights with seed 7 differ");
+        let c = fly(8, "c");
+        assert!(a != c, "another seed, other noise: another flight");
+    }
+
+    #[test]
+    fn the_autopilot_flies_the_estimate_and_the_battery_drains_the_cell_model() {
+        let dir = std::env::temp_dir().join(format!("octosim-sim-{}-estimate", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut sim = vehicle(3, &dir.join("log.csv"));
+        assert!(sim.view().estimate.horizontal_ok, "the estimator is ready at once (GPS, mag at boot)");
+        command(&mut sim, VehicleCommand::Arm { force: false });
+        command(&mut sim, VehicleCommand::Takeoff { altitude: None, yaw_deg: None });
+        for _ in 0..10_000 {
+            sim.step();
+        }
+        let truth = sim.sim.state().p_n_m;
+        let view = sim.view();
+        assert!(view.p_n_m != truth, "the view is the estimate, not the truth");
+        assert!((view.p_n_m - truth).norm() < 0.5, "estimate {:?} vs truth {truth:?}", view.p_n_m);
+        let b = view.battery;
+        assert!(b.monitor_ok && b.remaining < 1.0 && b.remaining > 0.95, "{b:?}");
+        assert!(b.current_a > 10.0 && b.voltage_v < 16.8 && b.voltage_v > 14.0, "hover draws current: {b:?}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -46,6 +46,9 @@ pub const ONBOARD_RATES_HZ: [(u32, f64); 2] = [(id::HIGHRES_IMU, 50.0), (id::EST
 /// The link that streams PX4's onboard profile: the second of `LinkSpec::defaults` (the API link,
 /// 14580+N → 14540+N, which PX4's SITL starts with `-m onboard`).
 pub(super) const ONBOARD_LINK: usize = 1;
+/// Float slack of a stream's due time against the step's time (a tenth of a microsecond), so that
+/// streams of one rate leave in the same step however their times were summed.
+const STEP_SLACK_S: f64 = 1e-7;
 /// How long a sensor may stay silent before SYS_STATUS calls it unhealthy, s.
 const SENSOR_TIMEOUT_S: f64 = 0.5;
 /// How long after its last fix the GPS reports no fix, s.
@@ -237,7 +240,7 @@ impl Sim {
         let due = self
             .links
             .iter()
-            .any(|l| l.has_peers() && l.streams.iter().any(|s| s.interval_s > 0.0 && s.next_s <= sim_s));
+            .any(|l| l.has_peers() && l.streams.iter().any(|s| s.interval_s > 0.0 && s.next_s <= sim_s + STEP_SLACK_S));
         if !due {
             return;
         }
@@ -250,7 +253,7 @@ impl Sim {
             }
             for si in 0..self.links[li].streams.len() {
                 let stream = self.links[li].streams[si];
-                if stream.interval_s <= 0.0 || stream.next_s > sim_s {
+                if stream.interval_s <= 0.0 || stream.next_s > sim_s + STEP_SLACK_S {
                     continue;
                 }
                 // Catch up without bursts: the next one is due one interval after now.
@@ -287,7 +290,8 @@ impl Sim {
                 }
                 Dest::To(client) => {
                     let peer = client.peer;
-                    if let Some(bytes) = self.links[peer.link].send_to(self.sender, &reply.payload, peer.peer, now) {
+                    let Some(link) = self.links.get_mut(peer.link) else { continue };
+                    if let Some(bytes) = link.send_to(self.sender, &reply.payload, peer.peer, now) {
                         tlog_write(&mut self.tlog, unix, &bytes);
                     }
                 }
@@ -335,14 +339,17 @@ impl Sim {
                     Interval::Default => default,
                     Interval::Us(us) => (us * 1e-6).max(MIN_INTERVAL_S),
                 };
+                // The first one at the next multiple of the interval: streams of one rate leave in
+                // the same step (a client can pair SIM_STATE, which has no time, with ATTITUDE).
                 let sim_s = self.sim_s();
+                let next_s = if interval_s > 0.0 { (sim_s / interval_s - 1e-9).ceil() * interval_s } else { sim_s };
                 let streams = &mut self.links[link].streams;
                 match streams.iter_mut().find(|s| s.message_id == message_id) {
                     Some(s) => {
                         s.interval_s = interval_s;
-                        s.next_s = sim_s;
+                        s.next_s = next_s;
                     }
-                    None => streams.push(Stream { message_id, interval_s, next_s: sim_s }),
+                    None => streams.push(Stream { message_id, interval_s, next_s }),
                 }
                 (CommandResult::Accepted, None)
             }

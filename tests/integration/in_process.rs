@@ -318,3 +318,57 @@ fn in_process_garbage_is_counted_and_changes_nothing() {
     let stopped = vehicle.stop();
     assert_eq!(stopped.counters[0].garbage, 50, "{:?}", stopped.counters);
 }
+
+#[test]
+fn in_process_inject_failure_is_denied_until_sys_failure_en_then_accepted_or_unsupported() {
+    let vehicle = InProcess::start(1.0);
+    let client = vehicle.client();
+    let motor_off = [101.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0];
+    assert_eq!(
+        client.command(MavCmd::MAV_CMD_INJECT_FAILURE, motor_off),
+        MavResult::MAV_RESULT_DENIED,
+        "SYS_FAILURE_EN is 0 by default (PX4)"
+    );
+    client.send(&MavMessage::PARAM_SET(PARAM_SET_DATA {
+        param_value: f32::from_bits(1),
+        target_system: SYSID,
+        target_component: 1,
+        param_id: mavlink::types::CharArray::from(*b"SYS_FAILURE_EN\0\0"),
+        param_type: MavParamType::MAV_PARAM_TYPE_INT32,
+    }));
+    let echoed = client.wait(Duration::from_secs(5), |m| match m {
+        MavMessage::PARAM_VALUE(p) if p.param_id.to_str().ok() == Some("SYS_FAILURE_EN") => {
+            Some(p.param_value.to_bits())
+        }
+        _ => None,
+    });
+    assert_eq!(echoed, Some(1));
+    assert_eq!(client.command(MavCmd::MAV_CMD_INJECT_FAILURE, motor_off), MavResult::MAV_RESULT_ACCEPTED);
+    let heal = [101.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    assert_eq!(client.command(MavCmd::MAV_CMD_INJECT_FAILURE, heal), MavResult::MAV_RESULT_ACCEPTED);
+    for (what, params) in [
+        ("an optical-flow failure (not simulated)", [5.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        ("a motor's garbage", [101.0, 3.0, 1.0, 0.0, 0.0, 0.0, 0.0]),
+        ("a GPS that is slow", [4.0, 5.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        ("an intermittent gyro", [0.0, 7.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+    ] {
+        assert_eq!(client.command(MavCmd::MAV_CMD_INJECT_FAILURE, params), MavResult::MAV_RESULT_UNSUPPORTED, "{what}");
+    }
+    // A GPS switched off: GPS_RAW_INT loses its fix, SYS_STATUS its GPS health.
+    assert_eq!(
+        client.command(MavCmd::MAV_CMD_INJECT_FAILURE, [4.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let no_fix = client.wait(Duration::from_secs(10), |m| match m {
+        MavMessage::GPS_RAW_INT(g) if g.fix_type == GpsFixType::GPS_FIX_TYPE_NO_FIX => Some(g.satellites_visible),
+        _ => None,
+    });
+    assert_eq!(no_fix, Some(0), "no fix within 1 s of simulated time");
+    let gps_unhealthy = client.wait(Duration::from_secs(5), |m| match m {
+        MavMessage::SYS_STATUS(s) => {
+            Some(!s.onboard_control_sensors_health.contains(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS))
+        }
+        _ => None,
+    });
+    assert_eq!(gps_unhealthy, Some(true));
+}

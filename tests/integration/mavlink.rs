@@ -467,3 +467,11 @@ fn mavsdk_failure_quad_x_rotor_off_goes_down_and_the_process_lives() {
     let (status, stderr) = v.stop();
     assert!(status.success(), "the vehicle exits cleanly after the fall: {status}\n{stderr}");
 }
+
+#[test]
+fn typical_sensors_estimate_within_1_deg_and_0_5_m_of_sim_state_over_5_minutes() {
+    let speedup = 25.0;
+    let v = Vehicle::start(instance(43), speedup, &["--sensors", "typical", "--seed", "11"]);
+    let extra = ["--estimate".to_string(), "300".to_string()];
+    assert_client_passes("pymavlink_realism.py", &v, speedup, &extra, Duration::from_secs(90));
+}

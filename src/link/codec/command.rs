@@ -406,7 +406,7 @@ fn decode(id: u16, p: &[f64; 7], frame: Option<u8>) -> VehicleCommand {
         // p1 FAILURE_UNIT, p2 FAILURE_TYPE, p3 instance, rounded as PX4 does (`(int)(p + 0.5)`).
         cmd::INJECT_FAILURE => {
             use crate::simulation::{Failure, FailureKind, FailureUnit};
-            let small = |x: f64| (x.is_finite() && (0.0..=255.0).contains(&x)).then(|| (x + 0.5) as u8);
+            let small = |x: f64| (x.is_finite() && (0.0..=255.0).contains(&x)).then_some((x + 0.5) as u8);
             let failure = match (small(p[0]), small(p[1]), small(p[2])) {
                 (Some(unit), Some(kind), Some(instance)) => {
                     match (FailureUnit::from_mavlink(unit), FailureKind::from_mavlink(kind)) {

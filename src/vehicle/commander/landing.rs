@@ -21,6 +21,8 @@ const DESCENT_BELOW_M: f64 = 0.1;
 pub(super) struct Landing {
     /// The land detector says landed.
     pub landed: bool,
+    /// The detector's stage in the last tick.
+    pub stage: LandState,
     detector: LandDetector,
     /// Left the ground since arming.
     took_off: bool,
@@ -33,6 +35,7 @@ impl Default for Landing {
     fn default() -> Self {
         Landing {
             landed: true,
+            stage: LandState::Landed,
             detector: LandDetector::new(LandLimits::default()),
             took_off: false,
             armed_at_s: 0.0,
@@ -46,6 +49,7 @@ impl Commander {
     pub(super) fn landing_armed(&mut self, now: Now) {
         self.landing.detector = LandDetector::new(self.land_limits());
         self.landing.landed = true;
+        self.landing.stage = LandState::Landed;
         self.landing.took_off = false;
         self.landing.armed_at_s = now.sim_s;
         self.landing.landed_since_s = now.sim_s;
@@ -90,7 +94,8 @@ impl Commander {
             descending,
         };
         self.landing.detector.limits = self.land_limits();
-        let landed = self.landing.detector.update(&input, dt_s) == LandState::Landed;
+        self.landing.stage = self.landing.detector.update(&input, dt_s);
+        let landed = self.landing.stage == LandState::Landed;
         if landed && !self.landing.landed {
             self.landing.landed = true;
             self.landing.landed_since_s = sim_s;

@@ -257,6 +257,13 @@ impl Commander {
                 fly(p, v, yaw_rad)
             }
             Nav::Descend { mut approach, yaw_rad } => {
+                // PX4: once the land detector says "maybe landed" (on the ground, throttle at the
+                // bottom, no rotation), the thrust goes to zero: here the rotors go to idle, so
+                // that the attitude loops cannot fight the ground (in wind, the tilt the hover
+                // needed) and tip the vehicle over before the landing is confirmed.
+                if self.landing.stage == crate::autopilot::LandState::MaybeLanded {
+                    return Target::Idle;
+                }
                 let land = self.land_speed(self.home_n_m.z - approach.carrot_n_m.z);
                 let (p, v) = approach.step(dt_s, up, land);
                 self.nav = Nav::Descend { approach, yaw_rad };
