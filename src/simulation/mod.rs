@@ -89,13 +89,15 @@ pub struct Simulation {
 
 /// What the IMU feels over a step from `before` (airborne) to `after` (on the ground): the
 /// rotation that levelled the body and the deceleration that stopped it, as averages over the
-/// step (so that the estimator, integrating them, follows the body to rest).
+/// step (so that the estimator, integrating them, follows the body to rest). The specific force is
+/// in the body frame at the start of the step, the frame a strapdown integration rotates the
+/// step's velocity change with before it applies the step's rotation.
 fn touchdown_motion(model: &Model, before: &State, after: &State, dt_s: f64) -> ImuMotion {
     let turn = before.q_nb.inverse() * after.q_nb;
     let w_b_radps = turn.scaled_axis() / dt_s;
     let a_n_mps2 = (after.v_n_mps() - before.v_n_mps()) / dt_s;
     let f_n_mps2 = a_n_mps2 - Vec3::new(0.0, 0.0, model.gravity_mps2);
-    ImuMotion { w_b_radps, f_b_mps2: after.q_nb.inverse_transform_vector(&f_n_mps2) }
+    ImuMotion { w_b_radps, f_b_mps2: before.q_nb.inverse_transform_vector(&f_n_mps2) }
 }
 
 impl Simulation {

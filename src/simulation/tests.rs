@@ -79,12 +79,18 @@ fn rotor_out(k: u8, sensors: SensorMode) -> (f64, f64, f64) {
         }
     });
     let mut touchdown_tilt = None;
+    let mut touched_down = false;
     f.fly(&Setpoint::hold(Vec3::new(0.0, 0.0, 1.0), 0.0), 20.0, |sim, _| {
         let s = sim.state();
         if touchdown_tilt.is_none() && s.p_n_m.z > -0.3 {
             touchdown_tilt = Some(tilt_deg(s));
         }
+        touched_down |= s.on_ground;
     });
+    assert!(touched_down, "rotor {k}: reached the ground");
+    // On the ground the vehicle's land detector stops the rotors (an autopilot that kept pushing
+    // a setpoint into the ground would wind up its integrators until it hopped): it stays down.
+    f.rest(2.0);
     assert!(f.sim.state().on_ground, "rotor {k}: landed");
     (worst, touchdown_tilt.expect("reached the ground"), found.expect("the failure was found"))
 }

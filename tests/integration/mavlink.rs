@@ -475,3 +475,16 @@ fn typical_sensors_estimate_within_1_deg_and_0_5_m_of_sim_state_over_5_minutes()
     let extra = ["--estimate".to_string(), "300".to_string()];
     assert_client_passes("pymavlink_realism.py", &v, speedup, &extra, Duration::from_secs(90));
 }
+#[test]
+fn wind_8_turbulence_2_holds_within_1_m_rms_then_the_readme_square_flies_in_it() {
+    // The examples keep PX4's COM_OF_LOSS_T = 1 s: a modest speedup (see the_readme_examples_...).
+    let speedup = 3.0;
+    let v = Vehicle::start(instance(42), speedup, &[]);
+    let out =
+        assert_client_passes("pymavlink_realism.py", &v, speedup, &["--wind".to_string()], Duration::from_secs(90));
+    assert!(out.contains("RMS of the hold point"), "{out}");
+    for example in ["fly_square_pymavlink.py", "fly_square_mavsdk.py"] {
+        let stdout = fly_example(example, &v, Duration::from_secs(60));
+        assert!(stdout.lines().filter(|l| l.contains("reached")).count() >= 4, "{example} in the wind: {stdout}");
+    }
+}

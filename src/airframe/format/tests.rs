@@ -122,8 +122,12 @@ fn an_airframe_changed_in_code_is_checked_when_it_becomes_a_model() {
 
 #[test]
 fn the_battery_table_and_turbulence_are_read_and_checked() {
+    // The Falcon V5's own pack, replaced by another.
+    let start = FALCON_V5_TOML.find("[battery]").expect("falcon_v5.toml has a [battery] table");
+    let end = start + FALCON_V5_TOML[start..].find("\n[effects]").expect("[effects] follows");
+    let without = format!("{}{}", &FALCON_V5_TOML[..start], &FALCON_V5_TOML[end..]);
     let with = format!(
-        "{FALCON_V5_TOML}\n[battery]\ncells = 6\ncapacity_mah = 8000.0\ncell_resistance_ohm = 0.004\nopen_circuit_v = [[0.0, 3.3], [1.0, 4.2]]\npropulsion_efficiency = 0.75\navionics_current_a = 1.0\n"
+        "{without}\n[battery]\ncells = 6\ncapacity_mah = 8000.0\ncell_resistance_ohm = 0.004\nopen_circuit_v = [[0.0, 3.3], [1.0, 4.2]]\npropulsion_efficiency = 0.75\navionics_current_a = 1.0\n"
     )
     .replace("wind_n_mps = [0.0, 0.0, 0.0]", "wind_n_mps = [0.0, 0.0, 0.0]\nturbulence_mps = 1.5");
     let a = Airframe::from_toml_str(&with, "x.toml").unwrap();

@@ -67,6 +67,11 @@ impl Commander {
 
     /// (the vertical speed is controlled, a descent is commanded), from the last target.
     fn descent_commanded(&self, view: &View) -> (bool, bool) {
+        if matches!(self.nav, Nav::Descend { .. }) {
+            // A landing: the descent goes on through its ground-contact stage (level, lowest
+            // throttle), whatever the target of that stage.
+            return (true, true);
+        }
         match self.last_target {
             Target::Off | Target::Idle => (true, true),
             Target::Fly { p_n_m, v_n_mps, .. } => {

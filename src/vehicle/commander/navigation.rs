@@ -261,8 +261,21 @@ impl Commander {
                 // bottom, no rotation), the thrust goes to zero: here the rotors go to idle, so
                 // that the attitude loops cannot fight the ground (in wind, the tilt the hover
                 // needed) and tip the vehicle over before the landing is confirmed.
-                if self.landing.stage == crate::autopilot::LandState::MaybeLanded {
-                    return Target::Idle;
+                match self.landing.stage {
+                    crate::autopilot::LandState::MaybeLanded => return Target::Idle,
+                    // On the ground (low throttle, no vertical movement): level, at the bottom of
+                    // the throttle range, no more horizontal control (PX4 zeroes the horizontal
+                    // thrust at ground contact), so that a hover tilt into the wind is not
+                    // carried onto the ground.
+                    crate::autopilot::LandState::GroundContact => {
+                        return Target::Attitude {
+                            roll_rad: 0.0,
+                            pitch_rad: 0.0,
+                            yaw_rad: yaw_rad,
+                            throttle: view.throttle.min,
+                        }
+                    }
+                    _ => {}
                 }
                 let land = self.land_speed(self.home_n_m.z - approach.carrot_n_m.z);
                 let (p, v) = approach.step(dt_s, up, land);
