@@ -87,12 +87,13 @@ const EXPERIMENT_ALTITUDE_M: f64 = 3.0;
 
 impl Scenario {
     /// The names `by_name` knows.
-    pub const NAMES: [&'static str; 2] = ["exp1", "exp2"];
+    pub const NAMES: [&'static str; 3] = ["exp1", "exp2", "hover"];
 
     pub fn by_name(name: &str) -> Option<Self> {
         match name {
             "exp1" => Some(Self::exp1()),
             "exp2" => Some(Self::exp2()),
+            "hover" => Some(Self::hover()),
             _ => None,
         }
     }
@@ -112,6 +113,23 @@ impl Scenario {
                 Waypoint { t_s: 50.0, p_n_m: Vec3::new(20.0, 10.0, z), yaw_rad: 0.0 },
             ],
             error_window_start_s: 5.0,
+            failures: Vec::new(),
+        }
+    }
+
+    /// A 30 s hover at 10 m over the origin, from an airborne start: the stage for a failure
+    /// (`--fail motor:3:off@10`) or for wind and turbulence (`--wind 8 --turbulence 2`).
+    pub fn hover() -> Self {
+        let hold = Vec3::new(0.0, 0.0, -10.0);
+        Scenario {
+            name: "hover".into(),
+            duration_s: 30.0,
+            dt_s: DT_S,
+            start_p_n_m: hold,
+            start_yaw_rad: 0.0,
+            rotor_limit_radps: None,
+            waypoints: vec![Waypoint { t_s: 0.0, p_n_m: hold, yaw_rad: 0.0 }],
+            error_window_start_s: 2.0,
             failures: Vec::new(),
         }
     }

@@ -268,12 +268,7 @@ impl Commander {
                     // thrust at ground contact), so that a hover tilt into the wind is not
                     // carried onto the ground.
                     crate::autopilot::LandState::GroundContact => {
-                        return Target::Attitude {
-                            roll_rad: 0.0,
-                            pitch_rad: 0.0,
-                            yaw_rad: yaw_rad,
-                            throttle: view.throttle.min,
-                        }
+                        return Target::Attitude { roll_rad: 0.0, pitch_rad: 0.0, yaw_rad, throttle: view.throttle.min }
                     }
                     _ => {}
                 }
