@@ -39,6 +39,11 @@ const LINEAR_EMPTY_V: f64 = 14.0;
 /// Electrical to shaft power of the linear battery's motors (the `[battery]` default).
 const LINEAR_EFFICIENCY: f64 = 0.7;
 
+/// The estimator's 1σ accuracies below which its boot solution counts as settled, m (about 0.3 s
+/// after boot with the typical sensors).
+const SETTLED_HORIZONTAL_M: f64 = 0.2;
+const SETTLED_VERTICAL_M: f64 = 0.3;
+
 /// The simulation and its links.
 pub struct Sim {
     /// The simulated vehicle: truth, sensors, estimator.
@@ -47,6 +52,8 @@ pub struct Sim {
     /// initialised, the vehicle at rest where it boots).
     pub(super) estimate: Estimate,
     pub(super) estimate_health: EstimateHealth,
+    /// The estimator's position solution has converged since boot.
+    estimate_settled: bool,
     /// What the battery monitor reports.
     pub(super) battery: BatteryView,
     /// Armed time drained from the linear battery, s (airframes without `[battery]`).
@@ -118,6 +125,7 @@ impl Sim {
             sim,
             estimate,
             estimate_health: EstimateHealth::NONE,
+            estimate_settled: false,
             battery: BatteryView::FULL,
             linear_drained_s: 0.0,
             last_gps: None,
@@ -220,11 +228,17 @@ impl Sim {
                 self.estimate = estimate;
                 self.estimate_health = match self.sim.estimator() {
                     Some(ekf) => {
-                        let flags = ekf.status().flags;
+                        let status = ekf.status();
+                        // The boot's convergence, once (PX4's EKF2 uses GPS only after its
+                        // start-up checks): a vehicle armed on the first fix would take off from
+                        // where that one noisy fix put it.
+                        self.estimate_settled |= status.pos_horiz_accuracy_m <= SETTLED_HORIZONTAL_M
+                            && status.pos_vert_accuracy_m <= SETTLED_VERTICAL_M;
+                        let flags = status.flags;
                         EstimateHealth {
                             attitude_ok: flags.has(SolutionFlags::ATTITUDE),
-                            horizontal_ok: ekf.horizontal_ok(),
-                            vertical_ok: flags.has(SolutionFlags::POS_VERT_ABS),
+                            horizontal_ok: ekf.horizontal_ok() && self.estimate_settled,
+                            vertical_ok: flags.has(SolutionFlags::POS_VERT_ABS) && self.estimate_settled,
                         }
                     }
                     None => EstimateHealth::GOOD,
@@ -484,7 +498,7 @@ mod tests {
         sim.apply_wind_params();
     }
 
-    /// Arms at 0.2 s, takes off at 0.3 s, hovers in 8 m/s of wind with 2 m/s of turbulence, loses
+    /// Arms at 0.6 s, takes off at 0.7 s, hovers in 8 m/s of wind with 2 m/s of turbulence, loses
     /// rotor 3 at 8 s; returns the `--log` CSV of 15 s.
     fn fly(seed: u64, name: &str) -> Vec<u8> {
         let dir = std::env::temp_dir().join(format!("octosim-sim-{}-{name}", std::process::id()));
@@ -496,8 +510,8 @@ mod tests {
         sim.commander.params_mut().set(Param::SYS_FAILURE_EN, 1.0).unwrap();
         for k in 0..15_000 {
             match k {
-                200 => command(&mut sim, VehicleCommand::Arm { force: false }),
-                300 => command(&mut sim, VehicleCommand::Takeoff { altitude: None, yaw_deg: None }),
+                600 => command(&mut sim, VehicleCommand::Arm { force: false }),
+                700 => command(&mut sim, VehicleCommand::Takeoff { altitude: None, yaw_deg: None }),
                 8_000 => {
                     let failure = crate::simulation::Failure {
                         unit: crate::simulation::FailureUnit::Motor,
@@ -534,7 +548,11 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("octosim-sim-{}-estimate", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let mut sim = vehicle(3, &dir.join("log.csv"));
-        assert!(sim.view().estimate.horizontal_ok, "the estimator is ready at once (GPS, mag at boot)");
+        assert!(!sim.view().estimate.horizontal_ok, "not on the first fix");
+        for _ in 0..500 {
+            sim.step();
+        }
+        assert!(sim.view().estimate.horizontal_ok, "settled within half a second");
         command(&mut sim, VehicleCommand::Arm { force: false });
         command(&mut sim, VehicleCommand::Takeoff { altitude: None, yaw_deg: None });
         for _ in 0..10_000 {

@@ -170,10 +170,14 @@ fn in_process_vehicle_is_a_px4_octorotor_and_stops_when_told() {
 fn in_process_arm_takeoff_land_and_auto_disarm() {
     let vehicle = InProcess::start(20.0);
     let client = vehicle.client();
-    assert_eq!(
-        client.command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
-        MavResult::MAV_RESULT_ACCEPTED
-    );
+    // As PX4, arming waits for the estimator's boot solution (a fraction of a second here).
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while client.command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        != MavResult::MAV_RESULT_ACCEPTED
+    {
+        assert!(Instant::now() < deadline, "arming accepted once the estimate has settled");
+        std::thread::sleep(Duration::from_millis(20));
+    }
     assert!(client.armed());
     let nan = f32::NAN;
     let takeoff = [0.0, 0.0, 0.0, nan, nan, nan, nan];

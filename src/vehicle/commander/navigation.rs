@@ -79,6 +79,9 @@ pub(super) enum Nav {
     None,
 }
 
+/// How close above its goal a landing's carrot must be for the ground stages to apply, m.
+const NEAR_GROUND_M: f64 = 0.5;
+
 impl Commander {
     /// The horizontal speed of missions, go-to and return, m/s.
     pub(super) fn cruise(&self) -> f64 {
@@ -261,7 +264,12 @@ impl Commander {
                 // bottom, no rotation), the thrust goes to zero: here the rotors go to idle, so
                 // that the attitude loops cannot fight the ground (in wind, the tilt the hover
                 // needed) and tip the vehicle over before the landing is confirmed.
+                // Only where the ground is expected (the descent's carrot within half a metre of
+                // its goal): a descent that has just begun, throttle down and not yet moving,
+                // looks like ground contact to the detector.
+                let near_ground = approach.carrot_n_m.z > approach.goal_n_m.z - NEAR_GROUND_M;
                 match self.landing.stage {
+                    _ if !near_ground => {}
                     crate::autopilot::LandState::MaybeLanded => return Target::Idle,
                     // On the ground (low throttle, no vertical movement): level, at the bottom of
                     // the throttle range, no more horizontal control (PX4 zeroes the horizontal
