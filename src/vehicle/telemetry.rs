@@ -2,11 +2,12 @@
 //! rates, SET_MESSAGE_INTERVAL), one-off messages (REQUEST_MESSAGE), PING, TIMESYNC, the FTP NAK,
 //! the routing of replies to their peers, and the tlog.
 
+use super::commander::BatteryWarning;
 use super::outputs::OUTPUTS;
 use super::reply::{Client, Dest, Reply};
 use super::sim::Sim;
 use crate::estimator::{EstimatorStatus, SolutionFlags};
-use crate::link::codec::telemetry::{can_send, ftp_nak, message_interval, ping_reply, stream_payload, timesync_reply};
+use crate::link::codec::telemetry::{can_send, message_interval, ping_reply, stream_payload, timesync_reply};
 use crate::link::codec::{
     id, BatteryOut, CommandResult, GpsOut, Imu, Interval, LinkRequest, SensorHealth, Snapshot, Truth, VehicleCommand,
 };
@@ -15,6 +16,7 @@ use crate::link::wire::{self, Payload};
 use crate::math::{euler_rpy, Vec3};
 use crate::physics::sensor_suite::GpsFix;
 use crate::simulation::SensorMode;
+use mavlink::dialects::common::MavBatteryChargeState;
 use std::collections::HashMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -211,9 +213,17 @@ impl Sim {
             landed_state: c.landed_state(),
             prearm_ok: c.armed() || c.prearm(&view).is_ok(),
             battery,
+            battery_charge_state: match c.battery_warning() {
+                BatteryWarning::None => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK,
+                BatteryWarning::Low => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_LOW,
+                BatteryWarning::Critical => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_CRITICAL,
+                BatteryWarning::Emergency => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_EMERGENCY,
+            },
             health,
             gps,
             estimator,
+            geofence: c.geofence_enabled().then(|| !c.geofence_breached()),
+            failsafe: c.failsafe_active(),
             throttle_pct: (100.0 * speeds.iter().sum::<f64>() / (n as f64 * max)) as u16,
             output_pwm: self
                 .outputs
@@ -308,7 +318,7 @@ impl Sim {
                 let now_ns = (self.sim_s() * 1e9) as i64;
                 self.replies.push(Reply::to(from, timesync_reply(now_ns, ts1, to)));
             }
-            LinkRequest::Ftp { request } => self.replies.push(Reply::to(from, ftp_nak(&request, to))),
+            LinkRequest::Ftp(request) => self.ftp_request(from, request),
             LinkRequest::Command(command) => {
                 let (result, reply) = self.link_command(from.peer.link, command.command);
                 self.replies.push(Reply::to(from, command.ack(result, to)));

@@ -1,7 +1,7 @@
 //! Outgoing: the vehicle's [`Snapshot`] -> telemetry messages, and the replies that are not about
 //! commands or missions (parameters, STATUSTEXT, message intervals, PING, TIMESYNC, FTP).
 
-use super::{id, padded, ParamType};
+use super::{id, ParamType};
 use crate::estimator::{EstimatorStatus, SolutionFlags};
 use crate::link::mode::FlightMode;
 use crate::link::wire::Payload;
@@ -39,11 +39,17 @@ pub struct Snapshot {
     pub landed_state: MavLandedState,
     pub prearm_ok: bool,
     pub battery: BatteryOut,
+    /// PX4's battery warning level (BATTERY_STATUS; SYS_STATUS's battery health from critical on).
+    pub battery_charge_state: MavBatteryChargeState,
     /// The sensors that deliver data (SYS_STATUS health).
     pub health: SensorHealth,
     pub gps: GpsOut,
     /// The estimator's status (ESTIMATOR_STATUS).
     pub estimator: EstimatorStatus,
+    /// A geofence in force: Some(inside it) (SYS_STATUS's geofence bits).
+    pub geofence: Option<bool>,
+    /// A failsafe flies the vehicle (HEARTBEAT's system_status CRITICAL).
+    pub failsafe: bool,
     /// Throttle 0..100 (mean rotor speed over the maximum).
     pub throttle_pct: u16,
     /// The PWM outputs, µs (0 = disabled): the eight main outputs, then one per rotor beyond
@@ -179,7 +185,11 @@ pub fn heartbeat(s: &Snapshot) -> MavMessage {
         mavtype: mav_type(s.rotor_count),
         autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
         base_mode: base,
-        system_status: if s.armed { MavState::MAV_STATE_ACTIVE } else { MavState::MAV_STATE_STANDBY },
+        system_status: match (s.armed, s.failsafe) {
+            (true, true) => MavState::MAV_STATE_CRITICAL,
+            (true, false) => MavState::MAV_STATE_ACTIVE,
+            (false, _) => MavState::MAV_STATE_STANDBY,
+        },
         mavlink_version: 3,
     })
 }
@@ -196,16 +206,18 @@ fn mav_type(rotor_count: usize) -> MavType {
 /// `flight_sw_version`: 1.15.0 official, PX4's encoding (major<<24 | minor<<16 | patch<<8 | type).
 pub const FLIGHT_SW_VERSION: u32 = (1 << 24) | (15 << 16) | 0xFF;
 
-/// The capability bits the vehicle honours: no fence, no global position setpoints.
+/// The capability bits the vehicle honours: no global position setpoints.
 pub fn capabilities() -> MavProtocolCapability {
     MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_FTP
 }
 
 fn lat_lon_e7(deg: f64) -> i32 {
@@ -259,7 +271,16 @@ pub fn stream_payload(message_id: u32, s: &Snapshot) -> Option<Payload> {
                     health.remove(bit);
                 }
             }
-            let present = SENSORS | MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
+            if s.battery_charge_state as u32 >= MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_CRITICAL as u32 {
+                health &= !MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_BATTERY;
+            }
+            let mut present = SENSORS | MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
+            if let Some(inside) = s.geofence {
+                present |= MavSysStatusSensor::MAV_SYS_STATUS_GEOFENCE;
+                if inside {
+                    health |= MavSysStatusSensor::MAV_SYS_STATUS_GEOFENCE;
+                }
+            }
             let b = &s.battery;
             MavMessage::SYS_STATUS(SYS_STATUS_DATA {
                 onboard_control_sensors_present: present,
@@ -425,7 +446,7 @@ pub fn stream_payload(message_id: u32, s: &Snapshot) -> Option<Payload> {
                 mavtype: MavBatteryType::MAV_BATTERY_TYPE_LIPO,
                 battery_remaining: battery_pct(b),
                 time_remaining: 0,
-                charge_state: MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK,
+                charge_state: s.battery_charge_state,
                 voltages_ext: [0; 4],
                 mode: MavBatteryMode::MAV_BATTERY_MODE_UNKNOWN,
                 fault_bitmask: MavBatteryFault::empty(),
@@ -631,30 +652,6 @@ pub fn message_interval(message_id: u16, interval_us: i32) -> Payload {
 
 pub fn ping_reply(seq: u32, time_usec: u64, target: (u8, u8)) -> Payload {
     Payload::of(&MavMessage::PING(PING_DATA { time_usec, seq, target_system: target.0, target_component: target.1 }))
-}
-
-/// The MAVLink-FTP NAK for a request: "file not found" for opens (so MAVProxy's parameter
-/// download falls back to the parameter protocol at once), "unknown command" otherwise.
-pub fn ftp_nak(request: &[u8], target: (u8, u8)) -> Payload {
-    const NAK: u8 = 129;
-    const OPEN_FILE_RO: u8 = 4;
-    const ERR_UNKNOWN_COMMAND: u8 = 7;
-    const ERR_FILE_NOT_FOUND: u8 = 10;
-    let req = padded(request, 12);
-    let seq = u16::from_le_bytes([req[0], req[1]]).wrapping_add(1);
-    let mut payload = [0u8; 251];
-    payload[0..2].copy_from_slice(&seq.to_le_bytes());
-    payload[2] = req[2]; // session
-    payload[3] = NAK;
-    payload[4] = 1; // size: one error byte
-    payload[5] = req[3]; // the request's opcode
-    payload[12] = if req[3] == OPEN_FILE_RO { ERR_FILE_NOT_FOUND } else { ERR_UNKNOWN_COMMAND };
-    Payload::of(&MavMessage::FILE_TRANSFER_PROTOCOL(FILE_TRANSFER_PROTOCOL_DATA {
-        target_network: 0,
-        target_system: target.0,
-        target_component: target.1,
-        payload,
-    }))
 }
 
 pub fn timesync_reply(now_ns: i64, ts1: i64, target: (u8, u8)) -> Payload {

@@ -26,7 +26,10 @@ impl Commander {
         if !view.on_ground {
             return Err("not landed".into());
         }
-        Ok(())
+        if !view.battery.monitor_ok {
+            return Err("battery unhealthy".into());
+        }
+        self.fence_prearm(view)
     }
 
     pub(super) fn arm(&mut self, now: Now, view: &View, force: bool, out: &mut Vec<super::Reply>) -> CommandResult {
@@ -72,6 +75,7 @@ impl Commander {
     pub(super) fn disarm_now(&mut self, out: &mut Vec<super::Reply>, why: &str) {
         self.armed = false;
         self.nav = Nav::None;
+        self.failsafe.active = false;
         self.events.push(Event::Disarmed);
         out.push(text(MavSeverity::MAV_SEVERITY_INFO, why));
     }

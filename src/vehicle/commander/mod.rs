@@ -13,6 +13,9 @@
 //! - `sticks`: Position and Altitude mode flown from MANUAL_CONTROL;
 //! - `follow`: Follow Me, from FOLLOW_TARGET reports;
 //! - `failsafe`: offboard loss and ground-station (data link) loss;
+//! - `geofence`: the uploaded fence and the distance limits from home, and the breach action;
+//! - `battery_failsafe`: the battery's warning levels and their failsafe actions;
+//! - `position_loss`: the fallback when the horizontal position estimate goes (a GPS failure);
 //! - `landing`: landing and takeoff detection, auto-disarm, the landed state;
 //! - `actuators`: actuator set 1 (DO_SET_ACTUATOR);
 //! - `failure`: failure injection (INJECT_FAILURE), gated by SYS_FAILURE_EN.
@@ -22,18 +25,22 @@
 
 mod actuators;
 mod arming;
+mod battery_failsafe;
 mod failsafe;
 mod failure;
 mod follow;
 pub mod geo;
+mod geofence;
 mod landing;
 mod mission_run;
 mod modes;
 mod navigation;
 mod offboard;
+mod position_loss;
 mod return_to_launch;
 mod sticks;
 
+pub use battery_failsafe::BatteryWarning;
 pub use geo::Geo;
 
 use super::mission::MissionStore;
@@ -206,6 +213,9 @@ pub struct Commander {
     landing: landing::Landing,
     /// The target of the last tick (the land detector reads what was commanded).
     last_target: Target,
+    battery_failsafe: battery_failsafe::BatteryFailsafe,
+    geofence: geofence::Geofence,
+    position_loss: position_loss::PositionLoss,
     actuators: actuators::Actuators,
     events: Vec<Event>,
 }
@@ -232,6 +242,9 @@ impl Commander {
             failsafe: failsafe::Failsafe::default(),
             landing: landing::Landing::default(),
             last_target: Target::Off,
+            battery_failsafe: battery_failsafe::BatteryFailsafe::default(),
+            geofence: geofence::Geofence::default(),
+            position_loss: position_loss::PositionLoss::default(),
             actuators: actuators::Actuators::default(),
             events: Vec::new(),
         }
@@ -377,6 +390,8 @@ impl Commander {
     /// mission, and the autopilot's target.
     pub fn tick(&mut self, now: Now, dt_s: f64, view: &View, out: &mut Vec<Reply>) -> Tick {
         self.mission.tick(now.link_s, out);
+        self.geofence_tick(now, view, out);
+        self.battery_failsafe_tick(now, view, out);
         let target = self.target(now, dt_s, view, out);
         self.last_target = target;
         Tick { target, events: std::mem::take(&mut self.events) }
@@ -384,12 +399,17 @@ impl Commander {
 
     fn target(&mut self, now: Now, dt_s: f64, view: &View, out: &mut Vec<Reply>) -> Target {
         if !self.armed {
+            self.position_loss_reset(view);
             return Target::Off;
         }
         self.failsafes(now, view, out);
+        self.position_loss_tick(now, view, out);
         self.landing_detection(now, dt_s, view, out);
         if !self.armed {
             return Target::Off;
+        }
+        if let Some(target) = self.position_loss_target(view) {
+            return target;
         }
         if self.mode == FlightMode::Mission {
             self.mission_tick(now, view, out);
@@ -410,5 +430,7 @@ fn text(severity: MavSeverity, s: &str) -> Reply {
     Reply::all(statustext(severity, s))
 }
 
+#[cfg(test)]
+mod failsafe_tests;
 #[cfg(test)]
 mod tests;
