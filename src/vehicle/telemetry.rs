@@ -36,6 +36,7 @@ pub const DEFAULT_RATES_HZ: [(u32, f64); 15] = [
     (id::MISSION_CURRENT, 1.0),
     (id::VFR_HUD, 4.0),
     (id::POSITION_TARGET_LOCAL_NED, 5.0),
+    (id::POSITION_TARGET_GLOBAL_INT, 5.0),
     (id::BATTERY_STATUS, 1.0),
     (id::EXTENDED_SYS_STATE, 2.0),
     // PX4's "normal" (ground station) link rate.
