@@ -23,7 +23,7 @@ use std::io::{BufWriter, Write};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 /// Default stream rates, Hz of simulated time (PX4's set, at lower rates).
-pub const DEFAULT_RATES_HZ: [(u32, f64); 15] = [
+pub const DEFAULT_RATES_HZ: [(u32, f64); 16] = [
     (id::HEARTBEAT, 1.0),
     (id::SYS_STATUS, 2.0),
     (id::SYSTEM_TIME, 1.0),
