@@ -519,3 +519,43 @@ fn wind_8_turbulence_2_holds_within_1_m_rms_then_the_readme_square_flies_in_it()
         assert!(stdout.lines().filter(|l| l.contains("reached")).count() >= 4, "{example} in the wind: {stdout}");
     }
 }
+
+/// The Falcon V5's airframe with a 300 mAh pack (a minute of hover), in the test's temp dir.
+fn small_battery_airframe(dir: &std::path::Path) -> PathBuf {
+    let text = std::fs::read_to_string(repo_path("airframes/falcon_v5.toml")).expect("airframe");
+    let mut replaced = 0;
+    let small: String = text
+        .lines()
+        .map(|line| {
+            if line.trim_start().starts_with("capacity_mah") {
+                replaced += 1;
+                "capacity_mah = 300.0".to_string()
+            } else {
+                line.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert_eq!(replaced, 1, "the airframe has one [battery] capacity_mah");
+    let path = dir.join("falcon_v5_300mah.toml");
+    std::fs::write(&path, small).expect("write the airframe");
+    path
+}
+
+#[test]
+fn a_long_hover_reaches_low_battery_then_critical_and_returns() {
+    let speedup = 10.0;
+    let dir = temp_dir("battery-failsafe");
+    let airframe = small_battery_airframe(&dir);
+    let v = Vehicle::start(instance(62), speedup, &["--airframe", airframe.to_str().unwrap()]);
+    let extra = ["--case".to_string(), "battery".to_string()];
+    assert_client_passes("pymavlink_failsafes.py", &v, speedup, &extra, Duration::from_secs(120));
+}
+
+#[test]
+fn gps_off_in_hold_descends_lands_and_disarms() {
+    let speedup = 10.0;
+    let v = Vehicle::start(instance(63), speedup, &[]);
+    let extra = ["--case".to_string(), "gps".to_string()];
+    assert_client_passes("pymavlink_failsafes.py", &v, speedup, &extra, Duration::from_secs(90));
+}
