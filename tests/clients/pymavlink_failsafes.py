@@ -87,6 +87,8 @@ def armed_at():
 until(lambda: state["gpi"] is not None and state["hb"] is not None and state["pos"] is not None, 5, "telemetry")
 set_param("MIS_TAKEOFF_ALT", 5.0)
 if a.case == "battery":
+    # BATTERY_STATUS at 10 Hz: the charge reported beside each STATUSTEXT is 0.1 s old at most.
+    check(command(511, 147, 100000) == 0, "SET_MESSAGE_INTERVAL BATTERY_STATUS 10 Hz")
     set_param("COM_LOW_BAT_ACT", 1, int32=True)
     set_param("RTL_RETURN_ALT", 10.0)
 else:

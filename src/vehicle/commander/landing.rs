@@ -5,7 +5,7 @@
 //! Then auto-disarm (COM_DISARM_LAND after a landing, COM_DISARM_PRFLT when armed but never
 //! flown) and the landed state EXTENDED_SYS_STATE reports.
 
-use super::navigation::Nav;
+use super::navigation::{Nav, LANDED_HOLD_MARGIN_M};
 use super::{text, Commander, Event, Now, Reply, Target, View};
 use crate::autopilot::{LandDetector, LandInput, LandLimits, LandState};
 use crate::link::FlightMode;
@@ -144,7 +144,7 @@ impl Commander {
     fn target_is_idle(&self, view: &View) -> bool {
         match self.nav {
             Nav::None => true,
-            Nav::Hold { approach, .. } => approach.goal_n_m.z >= view.p_n_m.z - 0.05,
+            Nav::Hold { approach, .. } => approach.goal_n_m.z >= view.p_n_m.z - LANDED_HOLD_MARGIN_M,
             Nav::Offboard => self.offboard_keeps_it_down(view),
             _ => false,
         }

@@ -16,6 +16,10 @@ const MAX_ALTITUDE_M: f64 = 1000.0;
 const MAX_REPOSITION_M: f64 = 50_000.0;
 /// Distance within which a climb counts as complete, m.
 pub(super) const TAKEOFF_DONE_M: f64 = 0.3;
+/// A hold point less than this above a landed vehicle keeps it idling on the ground, m: the
+/// estimate's height wanders by centimetres there, and a hold captured at touchdown must not lift
+/// it (nor keep it from disarming) when the estimate later reads it a little lower.
+pub(super) const LANDED_HOLD_MARGIN_M: f64 = 0.5;
 /// POSITION_TARGET_LOCAL_NED's type_mask for a position-and-yaw target.
 const POSITION_YAW_MASK: u16 = 0b1101_1100_0000;
 
@@ -243,7 +247,7 @@ impl Commander {
             }
             Nav::Offboard => self.offboard_target(view),
             Nav::Hold { mut approach, yaw_rad } => {
-                if self.landing.landed && approach.goal_n_m.z >= view.p_n_m.z - 0.05 {
+                if self.landing.landed && approach.goal_n_m.z >= view.p_n_m.z - LANDED_HOLD_MARGIN_M {
                     return Target::Idle;
                 }
                 approach.speed_xy_mps = self.cruise();
