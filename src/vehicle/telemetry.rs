@@ -6,11 +6,16 @@ use super::commander::BatteryWarning;
 use super::outputs::OUTPUTS;
 use super::reply::{Client, Dest, Reply};
 use super::sim::Sim;
+use crate::estimator::{EstimatorStatus, SolutionFlags};
 use crate::link::codec::telemetry::{can_send, message_interval, ping_reply, stream_payload, timesync_reply};
-use crate::link::codec::{id, CommandResult, Imu, Interval, LinkRequest, Snapshot, Truth, VehicleCommand};
+use crate::link::codec::{
+    id, BatteryOut, CommandResult, GpsOut, Imu, Interval, LinkRequest, SensorHealth, Snapshot, Truth, VehicleCommand,
+};
 use crate::link::udp::Stream;
 use crate::link::wire::{self, Payload};
 use crate::math::{euler_rpy, Vec3};
+use crate::physics::sensor_suite::GpsFix;
+use crate::simulation::SensorMode;
 use mavlink::dialects::common::MavBatteryChargeState;
 use std::collections::HashMap;
 use std::fs::File;
@@ -18,7 +23,7 @@ use std::io::{BufWriter, Write};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 /// Default stream rates, Hz of simulated time (PX4's set, at lower rates).
-pub const DEFAULT_RATES_HZ: [(u32, f64); 15] = [
+pub const DEFAULT_RATES_HZ: [(u32, f64); 16] = [
     (id::HEARTBEAT, 1.0),
     (id::SYS_STATUS, 2.0),
     (id::SYSTEM_TIME, 1.0),
@@ -34,21 +39,43 @@ pub const DEFAULT_RATES_HZ: [(u32, f64); 15] = [
     (id::POSITION_TARGET_GLOBAL_INT, 5.0),
     (id::BATTERY_STATUS, 1.0),
     (id::EXTENDED_SYS_STATE, 2.0),
+    // PX4's "normal" (ground station) link rate.
+    (id::ESTIMATOR_STATUS, 0.5),
 ];
-/// The Earth's magnetic field at PX4 SITL's default home (NED, gauss: 0.48 G, inclination 63.5°,
-/// declination 3°), the field the simulated magnetometer reads wherever home is.
-const EARTH_FIELD_N_GAUSS: [f64; 3] = [0.2136, 0.0112, 0.4296];
+/// What PX4's "onboard" link (the API link of its SITL, where MAVSDK and scripts talk) streams on
+/// top, or faster: HIGHRES_IMU at 50 Hz, ESTIMATOR_STATUS at 1 Hz (mavlink_main.cpp,
+/// MAVLINK_MODE_ONBOARD).
+pub const ONBOARD_RATES_HZ: [(u32, f64); 2] = [(id::HIGHRES_IMU, 50.0), (id::ESTIMATOR_STATUS, 1.0)];
+/// The link that streams PX4's onboard profile: the second of `LinkSpec::defaults` (the API link,
+/// 14580+N → 14540+N, which PX4's SITL starts with `-m onboard`).
+pub(super) const ONBOARD_LINK: usize = 1;
+/// Float slack of a stream's due time against the step's time (a tenth of a microsecond), so that
+/// streams of one rate leave in the same step however their times were summed.
+const STEP_SLACK_S: f64 = 1e-7;
+/// How long a sensor may stay silent before SYS_STATUS calls it unhealthy, s.
+const SENSOR_TIMEOUT_S: f64 = 0.5;
+/// How long after its last fix the GPS reports no fix, s.
+const GPS_TIMEOUT_S: f64 = 1.0;
 /// HOME_POSITION is sent every 2 s (harmless, and clients that missed the request get it).
 const HOME_INTERVAL_S: f64 = 2.0;
 /// The shortest stream interval SET_MESSAGE_INTERVAL may ask, s.
 const MIN_INTERVAL_S: f64 = 0.001;
 
-/// The streams a new link starts with.
-pub(super) fn default_streams() -> Vec<Stream> {
+/// The streams a new link starts with; `onboard`: PX4's onboard profile on top.
+pub(super) fn default_streams(onboard: bool) -> Vec<Stream> {
     let mut streams: Vec<Stream> = DEFAULT_RATES_HZ
         .iter()
         .map(|&(message_id, hz)| Stream { message_id, interval_s: 1.0 / hz, next_s: 0.0 })
         .collect();
+    if onboard {
+        for &(message_id, hz) in &ONBOARD_RATES_HZ {
+            let stream = Stream { message_id, interval_s: 1.0 / hz, next_s: 0.0 };
+            match streams.iter_mut().find(|s| s.message_id == message_id) {
+                Some(s) => *s = stream,
+                None => streams.push(stream),
+            }
+        }
+    }
     streams.push(Stream { message_id: id::HOME_POSITION, interval_s: HOME_INTERVAL_S, next_s: 0.0 });
     streams
 }
@@ -72,34 +99,99 @@ pub(super) fn tlog_write(tlog: &mut Option<BufWriter<File>>, unix_us: u64, bytes
     }
 }
 
+/// The fix an ideal GPS gives: the true position and velocity.
+fn p_true_fix(s: &crate::physics::State) -> GpsFix {
+    GpsFix { p_n_m: s.p_n_m, v_n_mps: s.v_n_mps() }
+}
+
 impl Sim {
-    /// The telemetry snapshot of now.
+    /// The telemetry snapshot of now: what the vehicle knows (the estimate, the battery monitor)
+    /// for the ordinary streams, the true state for the ground-truth ones.
     pub fn snapshot(&self) -> Snapshot {
         let view = self.view();
         let c = &self.commander;
-        let s = &self.state;
-        let n = self.model.rotor_count;
+        let s = self.sim.state();
+        let e = &self.estimate;
+        let model = self.model();
+        let n = model.rotor_count;
         let origin = c.origin();
-        let (lat, lon, alt) = origin.from_ned(&s.p_n_m);
+        let (lat, lon, alt) = origin.from_ned(&e.p_n_m);
+        let (true_lat, true_lon, true_alt) = origin.from_ned(&s.p_n_m);
         let (home_lat, home_lon, home_alt) = origin.from_ned(&c.home_n_m());
-        let max = self.model.rotor_max_radps.max(1.0);
+        let max = model.rotor_max_radps.max(1.0);
         let speeds = &s.rotor_speed_radps[..n];
         let (seq, total, mission_state) = c.snapshot_mission();
-        let q = s.q_nb.quaternion();
-        let f_b_mps2 = self.model.specific_force_b(s, &self.inputs);
+        let q = e.q_nb.quaternion();
+        let q_true = s.q_nb.quaternion();
+        let inputs = self.sim.inputs();
+        let f_b_mps2 = model.specific_force_b(s, inputs);
         let truth = Truth {
-            q_nb_wxyz: [q.w, q.i, q.j, q.k],
+            q_nb_wxyz: [q_true.w, q_true.i, q_true.j, q_true.k],
+            rpy_rad: euler_rpy(&s.q_nb),
             w_b_radps: s.w_b_radps,
-            v_n_mps: view.v_n_mps,
-            lat_deg: lat,
-            lon_deg: lon,
-            alt_amsl_m: alt,
+            v_n_mps: s.v_n_mps(),
+            lat_deg: true_lat,
+            lon_deg: true_lon,
+            alt_amsl_m: true_alt,
             f_b_mps2,
         };
+        let ideal = self.sim.config().sensors == SensorMode::Ideal;
+        let spec = *self.sim.sensor_suite().spec();
+        // The sensors' last values; ideal sensors (none simulated) read the truth.
+        let last = self.sim.latest_readings();
         let imu = Imu {
-            f_b_mps2,
-            w_b_radps: s.w_b_radps,
-            mag_b_gauss: s.q_nb.inverse_transform_vector(&Vec3::from(EARTH_FIELD_N_GAUSS)),
+            f_b_mps2: last.accel_b_mps2.filter(|_| !ideal).unwrap_or(f_b_mps2),
+            w_b_radps: last.gyro_b_radps.filter(|_| !ideal).unwrap_or(s.w_b_radps),
+            mag_b_gauss: last
+                .mag_b_gauss
+                .filter(|_| !ideal)
+                .unwrap_or_else(|| s.q_nb.inverse_transform_vector(&Vec3::from(spec.field_n_gauss))),
+            baro_alt_amsl_m: origin.alt_amsl_m - last.baro_alt_m.filter(|_| !ideal).map_or(s.p_n_m.z, |h| -h),
+        };
+        let now_s = self.sim.t_s();
+        let fresh = |k: usize| ideal || now_s - self.sensor_seen_s[k] <= SENSOR_TIMEOUT_S;
+        let gps_fix = if ideal { Some((now_s, p_true_fix(s))) } else { self.last_gps };
+        let gps = match gps_fix.filter(|(t, _)| now_s - t <= GPS_TIMEOUT_S) {
+            Some((_, fix)) => {
+                let (lat_deg, lon_deg, alt_amsl_m) = origin.from_ned(&fix.p_n_m);
+                GpsOut {
+                    fix: true,
+                    satellites: 16,
+                    lat_deg,
+                    lon_deg,
+                    alt_amsl_m,
+                    v_n_mps: fix.v_n_mps,
+                    eph: 70,
+                    epv: 90,
+                    h_acc_m: spec.gps_horizontal_noise_m,
+                    v_acc_m: spec.gps_vertical_noise_m,
+                    vel_acc_mps: spec.gps_velocity_noise_mps,
+                }
+            }
+            None => GpsOut { lat_deg: lat, lon_deg: lon, alt_amsl_m: alt, ..GpsOut::default() },
+        };
+        let health = SensorHealth { gyro: fresh(0), accel: fresh(1), mag: fresh(2), baro: fresh(3), gps: gps.fix };
+        let estimator = self.sim.estimator_status().unwrap_or(EstimatorStatus {
+            flags: SolutionFlags(
+                SolutionFlags::ATTITUDE
+                    | SolutionFlags::VELOCITY_HORIZ
+                    | SolutionFlags::VELOCITY_VERT
+                    | SolutionFlags::POS_HORIZ_REL
+                    | SolutionFlags::POS_HORIZ_ABS
+                    | SolutionFlags::POS_VERT_ABS
+                    | SolutionFlags::PRED_POS_HORIZ_REL
+                    | SolutionFlags::PRED_POS_HORIZ_ABS,
+            ),
+            gps_age_s: 0.0,
+            ..EstimatorStatus::default()
+        });
+        let b = &self.battery;
+        let battery = BatteryOut {
+            voltage_v: b.voltage_v,
+            current_a: b.current_a,
+            consumed_mah: self.sim.battery().map(|battery| battery.drawn_mah()),
+            remaining: b.remaining,
+            monitor_ok: b.monitor_ok,
         };
         Snapshot {
             time_boot_ms: (self.sim_s() * 1000.0) as u32,
@@ -107,11 +199,11 @@ impl Sim {
             rotor_count: n,
             mode: c.mode(),
             armed: c.armed(),
-            p_n_m: s.p_n_m,
-            v_n_mps: view.v_n_mps,
-            rpy_rad: euler_rpy(&s.q_nb),
+            p_n_m: e.p_n_m,
+            v_n_mps: e.v_n_mps,
+            rpy_rad: euler_rpy(&e.q_nb),
             q_nb_wxyz: [q.w, q.i, q.j, q.k],
-            w_b_radps: s.w_b_radps,
+            w_b_radps: e.w_b_radps,
             lat_deg: lat,
             lon_deg: lon,
             alt_amsl_m: alt,
@@ -121,14 +213,16 @@ impl Sim {
             home_p_n_m: c.home_n_m(),
             landed_state: c.landed_state(),
             prearm_ok: c.armed() || c.prearm(&view).is_ok(),
-            battery_v: c.battery_v(),
-            battery_remaining_pct: c.battery_remaining_pct().round() as i8,
+            battery,
             battery_charge_state: match c.battery_warning() {
                 BatteryWarning::None => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK,
                 BatteryWarning::Low => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_LOW,
                 BatteryWarning::Critical => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_CRITICAL,
                 BatteryWarning::Emergency => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_EMERGENCY,
             },
+            health,
+            gps,
+            estimator,
             geofence: c.geofence_enabled().then(|| !c.geofence_breached()),
             failsafe: c.failsafe_active(),
             throttle_pct: (100.0 * speeds.iter().sum::<f64>() / (n as f64 * max)) as u16,
@@ -138,8 +232,7 @@ impl Sim {
                 .iter()
                 .copied()
                 .chain(
-                    (OUTPUTS..n)
-                        .map(|i| (1000.0 + 1000.0 * (self.inputs.rotor_cmd_radps[i] / max).clamp(0.0, 1.0)) as u16),
+                    (OUTPUTS..n).map(|i| (1000.0 + 1000.0 * (inputs.rotor_cmd_radps[i] / max).clamp(0.0, 1.0)) as u16),
                 )
                 .collect(),
             mission_seq: seq,
@@ -158,7 +251,7 @@ impl Sim {
         let due = self
             .links
             .iter()
-            .any(|l| l.has_peers() && l.streams.iter().any(|s| s.interval_s > 0.0 && s.next_s <= sim_s));
+            .any(|l| l.has_peers() && l.streams.iter().any(|s| s.interval_s > 0.0 && s.next_s <= sim_s + STEP_SLACK_S));
         if !due {
             return;
         }
@@ -171,7 +264,7 @@ impl Sim {
             }
             for si in 0..self.links[li].streams.len() {
                 let stream = self.links[li].streams[si];
-                if stream.interval_s <= 0.0 || stream.next_s > sim_s {
+                if stream.interval_s <= 0.0 || stream.next_s > sim_s + STEP_SLACK_S {
                     continue;
                 }
                 // Catch up without bursts: the next one is due one interval after now.
@@ -208,7 +301,8 @@ impl Sim {
                 }
                 Dest::To(client) => {
                     let peer = client.peer;
-                    if let Some(bytes) = self.links[peer.link].send_to(self.sender, &reply.payload, peer.peer, now) {
+                    let Some(link) = self.links.get_mut(peer.link) else { continue };
+                    if let Some(bytes) = link.send_to(self.sender, &reply.payload, peer.peer, now) {
                         tlog_write(&mut self.tlog, unix, &bytes);
                     }
                 }
@@ -244,20 +338,29 @@ impl Sim {
                 if !id::STREAMABLE.contains(&message_id) {
                     return (CommandResult::Denied, None);
                 }
-                let default = DEFAULT_RATES_HZ.iter().find(|(m, _)| *m == message_id).map_or(0.0, |(_, hz)| 1.0 / hz);
+                let onboard = link == ONBOARD_LINK;
+                let default = ONBOARD_RATES_HZ
+                    .iter()
+                    .filter(|_| onboard)
+                    .chain(&DEFAULT_RATES_HZ)
+                    .find(|(m, _)| *m == message_id)
+                    .map_or(0.0, |(_, hz)| 1.0 / hz);
                 let interval_s = match interval {
                     Interval::Off => 0.0,
                     Interval::Default => default,
                     Interval::Us(us) => (us * 1e-6).max(MIN_INTERVAL_S),
                 };
+                // The first one at the next multiple of the interval: streams of one rate leave in
+                // the same step (a client can pair SIM_STATE, which has no time, with ATTITUDE).
                 let sim_s = self.sim_s();
+                let next_s = if interval_s > 0.0 { (sim_s / interval_s - 1e-9).ceil() * interval_s } else { sim_s };
                 let streams = &mut self.links[link].streams;
                 match streams.iter_mut().find(|s| s.message_id == message_id) {
                     Some(s) => {
                         s.interval_s = interval_s;
-                        s.next_s = sim_s;
+                        s.next_s = next_s;
                     }
-                    None => streams.push(Stream { message_id, interval_s, next_s: sim_s }),
+                    None => streams.push(Stream { message_id, interval_s, next_s }),
                 }
                 (CommandResult::Accepted, None)
             }

@@ -5,7 +5,7 @@
 //! Then auto-disarm (COM_DISARM_LAND after a landing, COM_DISARM_PRFLT when armed but never
 //! flown) and the landed state EXTENDED_SYS_STATE reports.
 
-use super::navigation::Nav;
+use super::navigation::{Nav, LANDED_HOLD_MARGIN_M};
 use super::{text, Commander, Event, Now, Reply, Target, View};
 use crate::autopilot::{LandDetector, LandInput, LandLimits, LandState};
 use crate::link::FlightMode;
@@ -21,6 +21,8 @@ const DESCENT_BELOW_M: f64 = 0.1;
 pub(super) struct Landing {
     /// The land detector says landed.
     pub landed: bool,
+    /// The detector's stage in the last tick.
+    pub stage: LandState,
     detector: LandDetector,
     /// Left the ground since arming.
     took_off: bool,
@@ -33,6 +35,7 @@ impl Default for Landing {
     fn default() -> Self {
         Landing {
             landed: true,
+            stage: LandState::Landed,
             detector: LandDetector::new(LandLimits::default()),
             took_off: false,
             armed_at_s: 0.0,
@@ -46,6 +49,7 @@ impl Commander {
     pub(super) fn landing_armed(&mut self, now: Now) {
         self.landing.detector = LandDetector::new(self.land_limits());
         self.landing.landed = true;
+        self.landing.stage = LandState::Landed;
         self.landing.took_off = false;
         self.landing.armed_at_s = now.sim_s;
         self.landing.landed_since_s = now.sim_s;
@@ -63,6 +67,11 @@ impl Commander {
 
     /// (the vertical speed is controlled, a descent is commanded), from the last target.
     fn descent_commanded(&self, view: &View) -> (bool, bool) {
+        if matches!(self.nav, Nav::Descend { .. }) {
+            // A landing: the descent goes on through its ground-contact stage (level, lowest
+            // throttle), whatever the target of that stage.
+            return (true, true);
+        }
         match self.last_target {
             Target::Off | Target::Idle => (true, true),
             Target::Fly { p_n_m, v_n_mps, .. } => {
@@ -90,7 +99,8 @@ impl Commander {
             descending,
         };
         self.landing.detector.limits = self.land_limits();
-        let landed = self.landing.detector.update(&input, dt_s) == LandState::Landed;
+        self.landing.stage = self.landing.detector.update(&input, dt_s);
+        let landed = self.landing.stage == LandState::Landed;
         if landed && !self.landing.landed {
             self.landing.landed = true;
             self.landing.landed_since_s = sim_s;
@@ -134,7 +144,7 @@ impl Commander {
     fn target_is_idle(&self, view: &View) -> bool {
         match self.nav {
             Nav::None => true,
-            Nav::Hold { approach, .. } => approach.goal_n_m.z >= view.p_n_m.z - 0.05,
+            Nav::Hold { approach, .. } => approach.goal_n_m.z >= view.p_n_m.z - LANDED_HOLD_MARGIN_M,
             Nav::Offboard => self.offboard_keeps_it_down(view),
             _ => false,
         }
