@@ -276,6 +276,9 @@ impl Plan {
                 return Err(error("sensors", format!("`{other}` is not a sensor set (expected ideal or typical)")))
             }
         };
+        if matches!(flight, Flight::Mission(_)) && sensors != SensorMode::Ideal {
+            return Err(error("sensors", "a mission flight flies ideal sensors only (typical: exp1, exp2)".into()));
+        }
         let runs_per_point = raw.runs.unwrap_or(1);
         if runs_per_point == 0 {
             return Err(error("runs", "must be at least 1".into()));

@@ -146,6 +146,8 @@ fn a_qgc_plan_flies_its_waypoints_and_lands_at_home() {
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("square.plan"), SQUARE_PLAN).unwrap();
     let p = Plan::from_toml_str("flight = \"square.plan\"\n", "p.toml", &dir).unwrap();
+    let typical = Plan::from_toml_str("flight = \"square.plan\"\nsensors = \"typical\"\n", "p.toml", &dir);
+    assert_eq!(typical.unwrap_err().key, "sensors", "missions fly ideal sensors only");
     let Flight::Mission(mission) = &p.flight else { panic!("a mission") };
     let spec = p.spec(0);
     let model = crate::physics::Model::try_from(spec.airframe.as_ref().unwrap()).unwrap();
