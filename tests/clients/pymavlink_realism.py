@@ -25,7 +25,8 @@ S, C = a.sysid, 1
 m = mavutil.mavlink_connection("udpin:127.0.0.1:%d" % a.port, source_system=255, source_component=190)
 m.wait_heartbeat(timeout=5)
 mav = m.mav
-state = {"hb": None, "sim": None, "att": None, "gpi": None, "home": None, "params": {}, "texts": []}
+state = {"hb": None, "sim": None, "att": None, "gpi": None, "home": None, "params": {}, "texts": [],
+         "since_att": 0}
 pairs = []  # (time_boot_ms of the estimate, SIM_STATE, ATTITUDE, GLOBAL_POSITION_INT)
 last_hb = [0.0]
 R_EARTH_M = 6_371_000.0
@@ -39,10 +40,12 @@ def pump(timeout=0.05):
     if msg is None or msg.get_srcSystem() != S:
         return msg
     t = msg.get_type()
+    state["since_att"] += 1
     if t == "HEARTBEAT":
         state["hb"] = msg
     elif t == "ATTITUDE":
         state["att"] = msg
+        state["since_att"] = 0
     elif t == "GLOBAL_POSITION_INT":
         state["gpi"] = msg
     elif t == "HOME_POSITION":
@@ -53,9 +56,12 @@ def pump(timeout=0.05):
         state["texts"].append(msg.text)
     elif t == "SIM_STATE":
         state["sim"] = msg
-        # The streams due in one step leave together: the estimate sent just before this truth.
+        # The streams due in one step leave together: the estimate sent just before this truth,
+        # provided no datagram between them was lost (a loaded machine drops some; the sequence
+        # numbers tell), else the estimate would be an older step's.
         att, gpi = state["att"], state["gpi"]
-        if att is not None and gpi is not None and att.time_boot_ms == gpi.time_boot_ms:
+        unbroken = att is not None and (msg.get_seq() - att.get_seq()) % 256 == state["since_att"]
+        if unbroken and gpi is not None and att.time_boot_ms == gpi.time_boot_ms:
             pairs.append((att.time_boot_ms, msg, att, gpi))
     return msg
 
