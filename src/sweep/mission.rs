@@ -8,6 +8,7 @@
 //! does not fly are errors naming the item.
 
 use super::judge::{Judge, Metrics, Outcome};
+use crate::autopilot::Estimate;
 use crate::link::codec::mission::{MissionCommand, MissionItem};
 use crate::link::codec::{Command, Request, VehicleCommand};
 use crate::link::FlightMode;
@@ -215,6 +216,11 @@ pub fn fly_observed(
         observe(&state);
         replies.clear();
         let tick = commander.tick(Now::at(t_s), DT_S, &view(&state, throttle), &mut replies);
+        if let Some(esc) = vehicle.readings().esc_radps {
+            controller.sense_rotors(&esc);
+        }
+        // Ideal sensors: the autopilot flies on the truth.
+        let estimate = Estimate::from_state(&state);
         let mut setpoint = None;
         let mut command = [0.0; MAX_ROTORS];
         match tick.target {
@@ -225,11 +231,11 @@ pub fn fly_observed(
             }
             Target::Fly { p_n_m, .. } => {
                 setpoint = p_n_m;
-                command = controller.update(&tick.target, &state, DT_S);
+                command = controller.update(&tick.target, &estimate, DT_S);
                 throttle.now = controller.throttle().now;
             }
             Target::Altitude(_) | Target::Attitude { .. } => {
-                command = controller.update(&tick.target, &state, DT_S);
+                command = controller.update(&tick.target, &estimate, DT_S);
                 throttle.now = controller.throttle().now;
             }
         }

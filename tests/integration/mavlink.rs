@@ -475,3 +475,87 @@ fn pymavlink_fence_protocol_and_distance_limits_hold_and_land() {
     let v = Vehicle::start(instance(61), speedup, &[]);
     assert_client_passes("pymavlink_geofence.py", &v, speedup, &[], Duration::from_secs(90));
 }
+
+/// Instances 40..49 are the realism tests' (failure injection, wind, estimation).
+#[test]
+fn mavsdk_failure_each_x8_rotor_off_holds_within_1_5_m_and_lands_on_seven() {
+    let speedup = 10.0;
+    let v = Vehicle::start(instance(40), speedup, &[]);
+    let extra = ["--airframe".to_string(), "x8".to_string()];
+    let out = assert_client_passes("mavsdk_failure.py", &v, speedup, &extra, Duration::from_secs(150));
+    assert_eq!(out.lines().filter(|l| l.contains("of the hover point")).count(), 8, "{out}");
+    let (status, stderr) = v.stop();
+    assert!(status.success(), "{status}\n{stderr}");
+}
+
+#[test]
+fn mavsdk_failure_quad_x_rotor_off_goes_down_and_the_process_lives() {
+    let speedup = 10.0;
+    let quad = repo_path("airframes/quad_x.toml");
+    let v = Vehicle::start(instance(41), speedup, &["--airframe", quad.to_str().unwrap()]);
+    let extra = ["--airframe".to_string(), "quad".to_string()];
+    assert_client_passes("mavsdk_failure.py", &v, speedup, &extra, Duration::from_secs(90));
+    let (status, stderr) = v.stop();
+    assert!(status.success(), "the vehicle exits cleanly after the fall: {status}\n{stderr}");
+}
+
+#[test]
+fn typical_sensors_estimate_within_1_deg_and_0_5_m_of_sim_state_over_5_minutes() {
+    let speedup = 25.0;
+    let v = Vehicle::start(instance(43), speedup, &["--sensors", "typical", "--seed", "11"]);
+    let extra = ["--estimate".to_string(), "300".to_string()];
+    assert_client_passes("pymavlink_realism.py", &v, speedup, &extra, Duration::from_secs(90));
+}
+#[test]
+fn wind_8_turbulence_2_holds_within_1_m_rms_then_the_readme_square_flies_in_it() {
+    // The examples keep PX4's COM_OF_LOSS_T = 1 s: a modest speedup (see the_readme_examples_...).
+    let speedup = 3.0;
+    let v = Vehicle::start(instance(42), speedup, &[]);
+    let out =
+        assert_client_passes("pymavlink_realism.py", &v, speedup, &["--wind".to_string()], Duration::from_secs(90));
+    assert!(out.contains("RMS of the hold point"), "{out}");
+    for example in ["fly_square_pymavlink.py", "fly_square_mavsdk.py"] {
+        let stdout = fly_example(example, &v, Duration::from_secs(60));
+        assert!(stdout.lines().filter(|l| l.contains("reached")).count() >= 4, "{example} in the wind: {stdout}");
+    }
+}
+
+/// The Falcon V5's airframe with a 300 mAh pack (a minute of hover), in the test's temp dir.
+fn small_battery_airframe(dir: &std::path::Path) -> PathBuf {
+    let text = std::fs::read_to_string(repo_path("airframes/falcon_v5.toml")).expect("airframe");
+    let mut replaced = 0;
+    let small: String = text
+        .lines()
+        .map(|line| {
+            if line.trim_start().starts_with("capacity_mah") {
+                replaced += 1;
+                "capacity_mah = 300.0".to_string()
+            } else {
+                line.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert_eq!(replaced, 1, "the airframe has one [battery] capacity_mah");
+    let path = dir.join("falcon_v5_300mah.toml");
+    std::fs::write(&path, small).expect("write the airframe");
+    path
+}
+
+#[test]
+fn a_long_hover_reaches_low_battery_then_critical_and_returns() {
+    let speedup = 10.0;
+    let dir = temp_dir("battery-failsafe");
+    let airframe = small_battery_airframe(&dir);
+    let v = Vehicle::start(instance(62), speedup, &["--airframe", airframe.to_str().unwrap()]);
+    let extra = ["--case".to_string(), "battery".to_string()];
+    assert_client_passes("pymavlink_failsafes.py", &v, speedup, &extra, Duration::from_secs(120));
+}
+
+#[test]
+fn gps_off_in_hold_descends_lands_and_disarms() {
+    let speedup = 10.0;
+    let v = Vehicle::start(instance(63), speedup, &[]);
+    let extra = ["--case".to_string(), "gps".to_string()];
+    assert_client_passes("pymavlink_failsafes.py", &v, speedup, &extra, Duration::from_secs(90));
+}

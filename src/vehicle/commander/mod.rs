@@ -17,17 +17,17 @@
 //! - `battery_failsafe`: the battery's warning levels and their failsafe actions;
 //! - `position_loss`: the fallback when the horizontal position estimate goes (a GPS failure);
 //! - `landing`: landing and takeoff detection, auto-disarm, the landed state;
-//! - `battery`: the simulated battery's charge;
-//! - `actuators`: actuator set 1 (DO_SET_ACTUATOR).
+//! - `actuators`: actuator set 1 (DO_SET_ACTUATOR);
+//! - `failure`: failure injection (INJECT_FAILURE), gated by SYS_FAILURE_EN.
 //!
 //! A new concern (a geofence, failure injection, another mode) is one more file with its state
 //! struct and its `impl Commander`, called from [`Commander::handle`] or [`Commander::tick`].
 
 mod actuators;
 mod arming;
-mod battery;
 mod battery_failsafe;
 mod failsafe;
+mod failure;
 mod follow;
 pub mod geo;
 mod geofence;
@@ -164,6 +164,8 @@ pub enum Event {
     Landed,
     /// The flight was terminated (rotors off until a forced arm).
     Terminated,
+    /// A failure to inject into the simulated vehicle (the commander forgets it at once).
+    FailureInjected(crate::simulation::Failure),
 }
 
 /// What one control tick decided.
@@ -211,7 +213,6 @@ pub struct Commander {
     landing: landing::Landing,
     /// The target of the last tick (the land detector reads what was commanded).
     last_target: Target,
-    battery: battery::Battery,
     battery_failsafe: battery_failsafe::BatteryFailsafe,
     geofence: geofence::Geofence,
     position_loss: position_loss::PositionLoss,
@@ -241,7 +242,6 @@ impl Commander {
             failsafe: failsafe::Failsafe::default(),
             landing: landing::Landing::default(),
             last_target: Target::Off,
-            battery: battery::Battery::default(),
             battery_failsafe: battery_failsafe::BatteryFailsafe::default(),
             geofence: geofence::Geofence::default(),
             position_loss: position_loss::PositionLoss::default(),
@@ -370,6 +370,7 @@ impl Commander {
             C::ChangeSpeed { speed_mps } => self.change_speed(speed_mps),
             C::SetHome(request) => self.set_home(request, view, out),
             C::SetActuators { values } => self.set_actuators(values),
+            C::InjectFailure(failure) => self.inject_failure(failure, out),
             C::FlightTermination { terminate } => {
                 if terminate {
                     self.terminate(None, out);
@@ -385,11 +386,10 @@ impl Commander {
         }
     }
 
-    /// One control tick (every physics step): protocol retries, the battery, failsafes, landing
-    /// detection, the mission, and the autopilot's target.
+    /// One control tick (every physics step): protocol retries, failsafes, landing detection, the
+    /// mission, and the autopilot's target.
     pub fn tick(&mut self, now: Now, dt_s: f64, view: &View, out: &mut Vec<Reply>) -> Tick {
         self.mission.tick(now.link_s, out);
-        self.drain_battery(now);
         self.geofence_tick(now, view, out);
         self.battery_failsafe_tick(now, view, out);
         let target = self.target(now, dt_s, view, out);

@@ -16,6 +16,10 @@ const MAX_ALTITUDE_M: f64 = 1000.0;
 const MAX_REPOSITION_M: f64 = 50_000.0;
 /// Distance within which a climb counts as complete, m.
 pub(super) const TAKEOFF_DONE_M: f64 = 0.3;
+/// A hold point less than this above a landed vehicle keeps it idling on the ground, m: the
+/// estimate's height wanders by centimetres there, and a hold captured at touchdown must not lift
+/// it (nor keep it from disarming) when the estimate later reads it a little lower.
+pub(super) const LANDED_HOLD_MARGIN_M: f64 = 0.5;
 /// POSITION_TARGET_LOCAL_NED's type_mask for a position-and-yaw target.
 const POSITION_YAW_MASK: u16 = 0b1101_1100_0000;
 
@@ -78,6 +82,9 @@ pub(super) enum Nav {
     /// Waiting for arming / nothing to do.
     None,
 }
+
+/// How close above its goal a landing's carrot must be for the ground stages to apply, m.
+const NEAR_GROUND_M: f64 = 0.5;
 
 impl Commander {
     /// The horizontal speed of missions, go-to and return, m/s.
@@ -240,7 +247,7 @@ impl Commander {
             }
             Nav::Offboard => self.offboard_target(view),
             Nav::Hold { mut approach, yaw_rad } => {
-                if self.landing.landed && approach.goal_n_m.z >= view.p_n_m.z - 0.05 {
+                if self.landing.landed && approach.goal_n_m.z >= view.p_n_m.z - LANDED_HOLD_MARGIN_M {
                     return Target::Idle;
                 }
                 approach.speed_xy_mps = self.cruise();
@@ -257,6 +264,26 @@ impl Commander {
                 fly(p, v, yaw_rad)
             }
             Nav::Descend { mut approach, yaw_rad } => {
+                // PX4: once the land detector says "maybe landed" (on the ground, throttle at the
+                // bottom, no rotation), the thrust goes to zero: here the rotors go to idle, so
+                // that the attitude loops cannot fight the ground (in wind, the tilt the hover
+                // needed) and tip the vehicle over before the landing is confirmed.
+                // Only where the ground is expected (the descent's carrot within half a metre of
+                // its goal): a descent that has just begun, throttle down and not yet moving,
+                // looks like ground contact to the detector.
+                let near_ground = approach.carrot_n_m.z > approach.goal_n_m.z - NEAR_GROUND_M;
+                match self.landing.stage {
+                    _ if !near_ground => {}
+                    crate::autopilot::LandState::MaybeLanded => return Target::Idle,
+                    // On the ground (low throttle, no vertical movement): level, at the bottom of
+                    // the throttle range, no more horizontal control (PX4 zeroes the horizontal
+                    // thrust at ground contact), so that a hover tilt into the wind is not
+                    // carried onto the ground.
+                    crate::autopilot::LandState::GroundContact => {
+                        return Target::Attitude { roll_rad: 0.0, pitch_rad: 0.0, yaw_rad, throttle: view.throttle.min }
+                    }
+                    _ => {}
+                }
                 let land = self.land_speed(self.home_n_m.z - approach.carrot_n_m.z);
                 let (p, v) = approach.step(dt_s, up, land);
                 self.nav = Nav::Descend { approach, yaw_rad };
