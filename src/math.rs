@@ -29,8 +29,24 @@ pub fn signed_square(x: &Vec3) -> Vec3 {
     x.component_mul(&x.abs())
 }
 
+/// The yaw (heading, rad) of `q_nb` alone, as [`euler_rpy`] gives it (0 at ±90° pitch), with one
+/// atan2 instead of two and an asin.
+pub fn yaw_rad(q_nb: &Quat) -> f64 {
+    let q = q_nb.quaternion();
+    // The rotation matrix's third row starts with 2(xz − wy) = −sin θ; at |sin θ| = 1 the yaw is
+    // not defined and nalgebra's convention is 0.
+    if (2.0 * (q.i * q.k - q.w * q.j)).abs() >= 1.0 {
+        return 0.0;
+    }
+    (2.0 * (q.i * q.j + q.w * q.k)).atan2(1.0 - 2.0 * (q.j * q.j + q.k * q.k))
+}
+
 /// Wraps an angle to (−π, π].
 pub fn wrap_pi(angle_rad: f64) -> f64 {
+    // Almost every angle is in range already: no division for those.
+    if -std::f64::consts::PI < angle_rad && angle_rad <= std::f64::consts::PI {
+        return angle_rad;
+    }
     let wrapped = (angle_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
     if wrapped <= -std::f64::consts::PI {
         wrapped + std::f64::consts::TAU
@@ -56,7 +72,22 @@ mod tests {
     }
 
     #[test]
+    fn yaw_alone_is_the_euler_yaw() {
+        for (roll, pitch, yaw) in
+            [(0.1, -0.2, 2.5), (-1.2, 0.7, -3.1), (0.0, 0.0, std::f64::consts::PI), (2.0, 1.5, -0.4)]
+        {
+            let q = quat_from_rpy(roll, pitch, yaw);
+            assert!((yaw_rad(&q) - euler_rpy(&q).z).abs() < 1e-12, "{roll} {pitch} {yaw}");
+        }
+        let straight_up = quat_from_rpy(0.3, std::f64::consts::FRAC_PI_2, 0.2);
+        assert!((yaw_rad(&straight_up) - euler_rpy(&straight_up).z).abs() < 1e-6);
+    }
+
+    #[test]
     fn wrap_pi_range() {
+        assert_eq!(wrap_pi(std::f64::consts::PI), std::f64::consts::PI);
+        assert_eq!(wrap_pi(-std::f64::consts::PI), std::f64::consts::PI);
+        assert_eq!(wrap_pi(0.3), 0.3);
         assert!((wrap_pi(3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
         assert!((wrap_pi(-0.5) + 0.5).abs() < 1e-15);
         assert!((wrap_pi(7.0) - (7.0 - std::f64::consts::TAU)).abs() < 1e-12);

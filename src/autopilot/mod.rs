@@ -27,7 +27,7 @@ pub use land::{LandDetector, LandInput, LandLimits, LandState};
 pub use pid::{Block, Pid, PidGains};
 pub use rotor_monitor::{FailureDetection, RotorMonitor};
 
-use crate::math::{euler_rpy, quat_from_rpy, Quat, Vec3};
+use crate::math::{quat_from_rpy, yaw_rad, Quat, Vec3};
 use crate::physics::sensors::Reading;
 use crate::physics::State;
 
@@ -64,7 +64,7 @@ impl Estimate {
 
     /// Yaw (heading), rad.
     pub fn yaw_rad(&self) -> f64 {
-        euler_rpy(&self.q_nb).z
+        yaw_rad(&self.q_nb)
     }
 
     pub fn is_finite(&self) -> bool {

@@ -19,7 +19,7 @@ pub use plots::PlotError;
 
 use crate::autopilot::{AutopilotConfig, Cascade, Estimate, Reference, Setpoint, YawSetpoint};
 use crate::flightlog::{LogWriter, Sample};
-use crate::math::{euler_rpy, wrap_pi, Vec3};
+use crate::math::{wrap_pi, yaw_rad, Vec3};
 use crate::physics::sensor_suite::Readings;
 use crate::physics::sensors::{Reading, SensorNoise, Sensors};
 use crate::physics::{Model, State, StepError, DT_S, MAX_ROTORS};
@@ -412,7 +412,7 @@ impl Tally {
         }
         if s.t_s >= self.window_start_s {
             let e = v.path.p_n_m - s.p_n_m;
-            let e_yaw = wrap_pi(v.path.yaw_rad - euler_rpy(&s.q_nb).z);
+            let e_yaw = wrap_pi(v.path.yaw_rad - yaw_rad(&s.q_nb));
             for (sq, e) in self.sq.iter_mut().zip([e.x, e.y, e.z, e_yaw]) {
                 *sq += e * e;
             }

@@ -12,7 +12,7 @@ use crate::autopilot::Estimate;
 use crate::link::codec::mission::{MissionCommand, MissionItem};
 use crate::link::codec::{Command, Request, VehicleCommand};
 use crate::link::FlightMode;
-use crate::math::{euler_rpy, Vec3};
+use crate::math::{yaw_rad, Vec3};
 use crate::physics::{Model, State, DT_S, MAX_ROTORS};
 use crate::simulation::{SimConfig, Simulation};
 use crate::vehicle::commander::{BatteryView, Commander, EstimateHealth, Event, Geo, Now, Target, Throttle, View};
@@ -189,7 +189,7 @@ pub fn fly_observed(
     let view = |s: &State, throttle: Throttle, motor_failures: u16| View {
         p_n_m: s.p_n_m,
         v_n_mps: s.v_n_mps(),
-        yaw_rad: euler_rpy(&s.q_nb).z,
+        yaw_rad: yaw_rad(&s.q_nb),
         w_b_radps: s.w_b_radps,
         on_ground: s.on_ground,
         healthy: s.is_finite(),

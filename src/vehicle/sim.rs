@@ -22,7 +22,7 @@ use crate::link::codec::ftp::FtpRequest;
 use crate::link::codec::{self, id, Inbound, WireValue};
 use crate::link::udp::{Counters, Link};
 use crate::link::wire::Sender;
-use crate::math::{euler_rpy, Quat, Vec3};
+use crate::math::{yaw_rad, Quat, Vec3};
 use crate::physics::sensor_suite::GpsFix;
 use crate::physics::{Model, State, DT_S, MAX_ROTORS};
 use crate::simulation::{SimConfig, Simulation};
@@ -307,7 +307,7 @@ impl Sim {
         View {
             p_n_m: e.p_n_m,
             v_n_mps: e.v_n_mps,
-            yaw_rad: euler_rpy(&e.q_nb).z,
+            yaw_rad: yaw_rad(&e.q_nb),
             w_b_radps: e.w_b_radps,
             on_ground: self.sim.state().on_ground,
             healthy: e.is_finite(),
