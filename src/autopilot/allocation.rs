@@ -236,6 +236,54 @@ impl Allocator {
         (lo <= hi + U_TOLERANCE).then_some((lo, hi.max(lo)))
     }
 
+    /// The largest α in [0, 1] for which some collective thrust (at most `thrust_cap`, if given)
+    /// keeps `t·T + α·rp` within the rotor limits; 0 if none does.
+    ///
+    /// Each rotor bounds the thrust from below and from above by lines in α (`thrust_range`), so
+    /// the feasible α of every pair of bounds is a half-line and their intersection has a closed
+    /// form: no search. The bounds are met without `thrust_range`'s tolerances, so that the α found
+    /// passes `thrust_range` whatever the rounding.
+    fn largest_roll_pitch_scale(&self, rp: &[f64; MAX_ROTORS], thrust_cap: Option<f64>) -> f64 {
+        let t = &self.pseudo_inverse[0];
+        // Bounds on the thrust, `offset + α·slope`, from below and from above, as in `thrust_range`.
+        let mut lower = [(0.0, 0.0); MAX_ROTORS];
+        let mut upper = [(0.0, 0.0); MAX_ROTORS];
+        let mut bounds = 0;
+        // Every constraint is `g + α·h ≤ 0`: the largest α is the smallest −g/h over h > 0, and
+        // none if some g > 0 has h ≤ 0.
+        let mut alpha: f64 = 1.0;
+        let mut constrain = |g: f64, h: f64| {
+            if h > 0.0 {
+                alpha = alpha.min(-g / h);
+            } else if g > 0.0 {
+                alpha = f64::NEG_INFINITY;
+            }
+        };
+        for i in (0..self.rotor_count).filter(|i| self.failed_mask & (1 << i) == 0) {
+            if t[i].abs() < 1e-300 {
+                // u_min ≤ α·rp ≤ u_max, whatever the thrust.
+                constrain(self.u_min, -rp[i]);
+                constrain(-self.u_max, rp[i]);
+                continue;
+            }
+            let slope = -rp[i] / t[i];
+            let (low, high) = if t[i] > 0.0 { (self.u_min, self.u_max) } else { (self.u_max, self.u_min) };
+            lower[bounds] = (low / t[i], slope);
+            upper[bounds] = (high / t[i], slope);
+            bounds += 1;
+        }
+        for &(offset, slope) in &lower[..bounds] {
+            // Below every upper bound and below the cap.
+            for &(upper_offset, upper_slope) in &upper[..bounds] {
+                constrain(offset - upper_offset, slope - upper_slope);
+            }
+            if let Some(cap) = thrust_cap {
+                constrain(offset - cap, slope);
+            }
+        }
+        alpha.max(0.0)
+    }
+
     /// Rotor commands for `demand`. Feasible demands are met exactly. Otherwise roll/pitch torque
     /// is kept whole while the collective thrust moves as little as needed (only down without
     /// airmode); if no such thrust allows the whole roll/pitch torque, the roll/pitch torque is
@@ -244,17 +292,13 @@ impl Allocator {
     pub fn allocate(&self, demand: &Demand) -> Allocation {
         let n = self.rotor_count;
         let [thrust, tx, ty, tz] = demand.to_array();
-        let column =
-            |k: usize, scale: f64| -> [f64; MAX_ROTORS] { std::array::from_fn(|i| self.pseudo_inverse[k][i] * scale) };
-        let rp: [f64; MAX_ROTORS] = std::array::from_fn(|i| column(1, tx)[i] + column(2, ty)[i]);
-        let scaled = |alpha: f64| -> [f64; MAX_ROTORS] { std::array::from_fn(|i| alpha * rp[i]) };
-        let y = column(3, tz);
+        let [_, roll, pitch, yaw] = &self.pseudo_inverse;
+        let rp: [f64; MAX_ROTORS] = std::array::from_fn(|i| roll[i] * tx + pitch[i] * ty);
+        let y: [f64; MAX_ROTORS] = std::array::from_fn(|i| yaw[i] * tz);
         // Without airmode a thrust range that starts above the demand would raise the thrust.
         let tolerance = 1e-9 * thrust.abs().max(1.0);
-        let allowed = |range: Option<(f64, f64)>| match self.airmode {
-            Airmode::Off => range.filter(|r| r.0 <= thrust + tolerance),
-            Airmode::RollPitch | Airmode::RollPitchYaw => range,
-        };
+        let thrust_cap = (self.airmode == Airmode::Off).then_some(thrust + tolerance);
+        let allowed = |range: Option<(f64, f64)>| range.filter(|r| thrust_cap.is_none_or(|cap| r.0 <= cap));
 
         // With roll/pitch/yaw airmode, one thrust that fits all three torques is taken if any does.
         if self.airmode == Airmode::RollPitchYaw {
@@ -268,26 +312,19 @@ impl Allocator {
         let (roll_pitch_scale, range) = match allowed(self.thrust_range(&rp)) {
             Some(range) => (1.0, range),
             None => {
-                // Largest α ∈ [0, 1] with an allowed thrust: the feasible set is convex in α.
-                let (mut lo, mut hi) = (0.0, 1.0);
-                for _ in 0..50 {
-                    let mid = 0.5 * (lo + hi);
-                    if allowed(self.thrust_range(&scaled(mid))).is_some() {
-                        lo = mid;
-                    } else {
-                        hi = mid;
-                    }
-                }
+                let alpha = self.largest_roll_pitch_scale(&rp, thrust_cap.map(|_| thrust));
+                let scaled: [f64; MAX_ROTORS] = std::array::from_fn(|i| alpha * rp[i]);
                 // No roll/pitch at all fits below the demand (it is under the rotors' idle
                 // thrust): the idle floor raises it whatever the mode.
-                let range = allowed(self.thrust_range(&scaled(lo))).or_else(|| self.thrust_range(&scaled(lo)));
-                (lo, range.unwrap_or((0.0, 0.0)))
+                let range = allowed(self.thrust_range(&scaled)).or_else(|| self.thrust_range(&scaled));
+                (alpha, range.unwrap_or((0.0, 0.0)))
             }
         };
 
         // 2. Yaw in the room left.
-        let t = column(0, thrust.clamp(range.0, range.1));
-        let base: [f64; MAX_ROTORS] = std::array::from_fn(|i| t[i] + roll_pitch_scale * rp[i]);
+        let thrust_used = thrust.clamp(range.0, range.1);
+        let base: [f64; MAX_ROTORS] =
+            std::array::from_fn(|i| self.pseudo_inverse[0][i] * thrust_used + roll_pitch_scale * rp[i]);
         let mut yaw_scale: f64 = 1.0;
         for i in 0..n {
             if y[i] > 0.0 {
@@ -424,6 +461,33 @@ mod tests {
             assert!((got.x / got.y - 2.0).abs() < 1e-6, "{name}: direction of the roll/pitch torque kept");
             assert!(a.yaw_scale < 1e-6, "{name}: no room left for yaw: {}", a.yaw_scale);
             assert!(a.achieved.thrust_n > 0.5 * weight, "{name}: thrust {}", a.achieved.thrust_n);
+        }
+    }
+
+    #[test]
+    fn the_roll_pitch_scale_is_the_largest_that_fits() {
+        for (name, model, mut allocator) in allocators() {
+            let weight = model.mass_kg * model.gravity_mps2;
+            // Out of reach at any thrust, and (without airmode) out of reach below a low demand.
+            let cases = [
+                (Airmode::RollPitch, 1.0, Vec3::new(40.0, 20.0, 1.0)),
+                (Airmode::Off, 1.0, Vec3::new(40.0, 20.0, 1.0)),
+                (Airmode::Off, 0.05, Vec3::new(1.0, -0.5, 0.0)),
+            ];
+            for (airmode, fraction, torque) in cases {
+                allocator.set_airmode(airmode);
+                let demand = Demand { thrust_n: fraction * weight, torque_b_nm: torque };
+                let alpha = allocator.allocate(&demand).roll_pitch_scale;
+                assert!(alpha > 0.0 && alpha < 1.0, "{name} {airmode:?} {fraction}: {alpha}");
+                let [_, roll, pitch, _] = &allocator.pseudo_inverse;
+                let fits = |scale: f64| {
+                    let rp = std::array::from_fn(|i| scale * (roll[i] * torque.x + pitch[i] * torque.y));
+                    let cap = demand.thrust_n * (1.0 + 1e-9);
+                    allocator.thrust_range(&rp).is_some_and(|r| airmode != Airmode::Off || r.0 <= cap)
+                };
+                assert!(fits(alpha), "{name} {airmode:?} {fraction}: {alpha} fits");
+                assert!(!fits(alpha * (1.0 + 1e-6)), "{name} {airmode:?} {fraction}: {alpha} is the largest");
+            }
         }
     }
 
