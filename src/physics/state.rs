@@ -54,6 +54,17 @@ impl State {
     /// The first physical quantity (time aside) with a non-finite component, if any.
     pub fn first_non_finite(&self) -> Option<&'static str> {
         use crate::math::all_finite;
+        // x·0 is 0 for a finite x and NaN otherwise, and a sum of them never overflows: one pass
+        // answers the common case, where everything is finite.
+        let zeroed = |numbers: &[f64]| numbers.iter().fold(0.0, |sum, x| sum + x * 0.0);
+        let probe = zeroed(self.p_n_m.as_slice())
+            + zeroed(self.v_b_mps.as_slice())
+            + zeroed(self.q_nb.coords.as_slice())
+            + zeroed(self.w_b_radps.as_slice())
+            + zeroed(&self.rotor_speed_radps);
+        if probe == 0.0 {
+            return None;
+        }
         if !all_finite(&self.p_n_m) {
             Some("position")
         } else if !all_finite(&self.v_b_mps) {
@@ -106,5 +117,32 @@ impl Inputs {
     /// Every rotor of `count` at `speed_radps`.
     pub fn uniform(count: usize, speed_radps: f64, vbat_v: f64) -> Self {
         Self::from_speeds(&vec![speed_radps; count], vbat_v)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_first_non_finite_quantity_is_named() {
+        let finite = State::at_rest(Vec3::new(1.0, -2.0, -30.0), 0.4, 0.1);
+        assert_eq!(finite.first_non_finite(), None);
+        let mut huge = finite;
+        huge.p_n_m = Vec3::new(f64::MAX, f64::MAX, -f64::MAX);
+        assert_eq!(huge.first_non_finite(), None, "large but finite");
+        for (bad, quantity) in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY].into_iter().flat_map(|bad| {
+            [(bad, "position"), (bad, "velocity"), (bad, "attitude"), (bad, "angular rate"), (bad, "rotor speed")]
+        }) {
+            let mut s = finite;
+            match quantity {
+                "position" => s.p_n_m.y = bad,
+                "velocity" => s.v_b_mps.z = bad,
+                "attitude" => s.q_nb = Quat::new_unchecked(nalgebra::Quaternion::new(bad, 0.0, 0.0, 0.0)),
+                "angular rate" => s.w_b_radps.x = bad,
+                _ => s.rotor_speed_radps[MAX_ROTORS - 1] = bad,
+            }
+            assert_eq!(s.first_non_finite(), Some(quantity), "{bad} in the {quantity}");
+        }
     }
 }
