@@ -70,6 +70,8 @@ pub struct Link {
     pub signing: Option<Signing>,
     pub counters: Counters,
     pub streams: Vec<Stream>,
+    /// Frames waiting to leave together as one datagram ([`Link::queue`], [`Link::flush`]).
+    outbox: Vec<u8>,
     sequence: u8,
     next_peer_id: u32,
 }
@@ -92,6 +94,7 @@ impl Link {
             socket: Arc::new(socket),
             next_peer_id: peers.len() as u32,
             peers,
+            outbox: Vec::with_capacity(MAX_DATAGRAM_BYTES),
             signing: signing_key.map(|k| Signing::new(k, index as u8)),
             counters: Counters::default(),
             streams: Vec::new(),
@@ -168,42 +171,49 @@ impl Link {
         Some(id)
     }
 
-    /// Frames `payload` (signed when the link signs) and sends it to peer `peer`; returns the
-    /// bytes, or None when that peer has left the table.
+    /// Frames `payload` (signed when the link signs) and sends it to peer `peer` after what is
+    /// queued (the order on the wire is the order of framing); returns the bytes, or None when
+    /// that peer has left the table.
     pub fn send_to(&mut self, sender: Sender, payload: &Payload, peer: u32, now_10us: u64) -> Option<Vec<u8>> {
         let addr = self.peers.iter().find(|p| p.id == peer)?.addr;
+        self.flush();
         let bytes = self.frame(sender, payload, now_10us);
         self.transmit(&bytes, addr);
         Some(bytes)
     }
 
-    /// Frames `payload` once and sends it to every live peer; returns the bytes.
-    pub fn broadcast(&mut self, sender: Sender, payload: &Payload, now_10us: u64) -> Vec<u8> {
+    /// Frames `payload` onto the end of the outgoing datagram, which leaves for every live peer
+    /// at the next [`Link::flush`], or first when this frame would take it past
+    /// [`MAX_DATAGRAM_BYTES`]; returns the frame.
+    pub fn queue(&mut self, sender: Sender, payload: &Payload, now_10us: u64) -> Vec<u8> {
         let bytes = self.frame(sender, payload, now_10us);
-        self.send_to_peers(&bytes);
-        bytes
-    }
-
-    /// Frames `payload` onto the end of `datagram`, first sending `datagram` to every live peer
-    /// when the frame would take it past [`MAX_DATAGRAM_BYTES`]; returns the frame.
-    pub fn pack(&mut self, sender: Sender, payload: &Payload, now_10us: u64, datagram: &mut Vec<u8>) -> Vec<u8> {
-        let bytes = self.frame(sender, payload, now_10us);
-        if datagram.len() + bytes.len() > MAX_DATAGRAM_BYTES {
-            self.send_to_peers(datagram);
-            datagram.clear();
+        if self.outbox.len() + bytes.len() > MAX_DATAGRAM_BYTES {
+            self.flush();
         }
-        datagram.extend_from_slice(&bytes);
+        self.outbox.extend_from_slice(&bytes);
         bytes
     }
 
-    /// Sends another system's frame, unchanged, to every live peer (MAVLink forwarding).
+    /// Sends the queued frames, if any, as one datagram to every live peer.
+    pub fn flush(&mut self) {
+        if !self.outbox.is_empty() {
+            let datagram = std::mem::take(&mut self.outbox);
+            self.send_to_peers(&datagram);
+            self.outbox = datagram;
+            self.outbox.clear();
+        }
+    }
+
+    /// Sends another system's frame, unchanged, to every live peer after what is queued (MAVLink
+    /// forwarding).
     pub fn forward(&mut self, raw: &[u8]) {
+        self.flush();
         self.send_to_peers(raw);
         self.counters.forwarded += 1;
     }
 
     /// Sends one datagram (one frame or several back to back) to every live peer.
-    pub fn send_to_peers(&mut self, datagram: &[u8]) {
+    fn send_to_peers(&mut self, datagram: &[u8]) {
         let now = Instant::now();
         self.peers.retain(|p| p.fixed || now.duration_since(p.last_heard) < PEER_EXPIRY);
         for i in 0..self.peers.len() {

@@ -67,8 +67,11 @@ pub async fn run(
                 break; // let the network in
             }
         }
+        sim.flush_links();
         let next = start + step_wall.mul_f64((sim.steps() + 1) as f64);
-        let wake = next.max(Instant::now() + Duration::from_micros(500));
+        // Behind (flat out): only look at the network, do not sleep.
+        let wake =
+            if sim.steps() < due { Instant::now() } else { next.max(Instant::now() + Duration::from_micros(500)) };
         tokio::select! {
             biased;
             _ = &mut shutdown => break,

@@ -573,6 +573,7 @@ impl Sim {
     /// Writes out the logs (on exit).
     pub fn finish(&mut self) -> Result<(), VehicleError> {
         use std::io::Write;
+        self.flush_links();
         let flush_error = |what: &'static str| move |source| VehicleError::Flush { what, source };
         if let Some(log) = self.log.as_mut() {
             log.flush().map_err(flush_error("--log"))?;

@@ -11,7 +11,7 @@ use crate::link::codec::telemetry::{can_send, message_interval, ping_reply, stre
 use crate::link::codec::{
     id, BatteryOut, CommandResult, GpsOut, Imu, Interval, LinkRequest, SensorHealth, Snapshot, Truth, VehicleCommand,
 };
-use crate::link::udp::{Stream, MAX_DATAGRAM_BYTES};
+use crate::link::udp::Stream;
 use crate::link::wire::{self, Payload};
 use crate::math::{euler_rpy, Vec3};
 use crate::physics::sensor_suite::GpsFix;
@@ -245,7 +245,11 @@ impl Sim {
         }
     }
 
-    /// Sends every stream that is due, to every live peer of its link.
+    /// Queues every stream that is due onto its link's outgoing datagram, for every live peer.
+    /// What is queued leaves at [`Sim::flush_links`]: the runner calls it after each batch of
+    /// steps, so at real time every step's frames leave in that step, and a fast vehicle sends
+    /// a few full datagrams per batch rather than one per step (most of its time was the kernel's,
+    /// sending).
     pub(super) fn streams(&mut self) {
         let sim_s = self.sim_s();
         let due = self
@@ -262,10 +266,6 @@ impl Sim {
             if !self.links[li].has_peers() {
                 continue;
             }
-            // The frames due in this step leave together, packed into as few datagrams as fit
-            // (a step's streams are one datagram, not fifteen: most of a fast vehicle's time
-            // was the kernel's, sending).
-            let mut datagram = Vec::with_capacity(MAX_DATAGRAM_BYTES);
             for si in 0..self.links[li].streams.len() {
                 let stream = self.links[li].streams[si];
                 if stream.interval_s <= 0.0 || stream.next_s > sim_s + STEP_SLACK_S {
@@ -277,7 +277,7 @@ impl Sim {
                 let payload =
                     built.entry(stream.message_id).or_insert_with(|| stream_payload(stream.message_id, &snap));
                 if let Some(payload) = payload {
-                    let bytes = self.links[li].pack(self.sender, payload, now, &mut datagram);
+                    let bytes = self.links[li].queue(self.sender, payload, now);
                     if li == 0 {
                         tlog_write(&mut self.tlog, snap.time_unix_us, &bytes);
                     }
@@ -286,20 +286,18 @@ impl Sim {
                     // Every other battery of the system follows the vehicle's own, with its id.
                     for battery in &self.external_batteries {
                         let payload = Payload::of(&MavMessage::BATTERY_STATUS(battery.clone()));
-                        let bytes = self.links[li].pack(self.sender, &payload, now, &mut datagram);
+                        let bytes = self.links[li].queue(self.sender, &payload, now);
                         if li == 0 {
                             tlog_write(&mut self.tlog, snap.time_unix_us, &bytes);
                         }
                     }
                 }
             }
-            if !datagram.is_empty() {
-                self.links[li].send_to_peers(&datagram);
-            }
         }
     }
 
-    /// Sends the waiting replies: to the one client through its link, or to every peer.
+    /// Sends the waiting replies: to the one client through its link, or queued for every peer
+    /// with the streams. Either way a link's frames leave in the order they were framed.
     pub(super) fn flush_replies(&mut self) {
         if self.replies.is_empty() {
             return;
@@ -310,7 +308,7 @@ impl Sim {
             match reply.dest {
                 Dest::All => {
                     for li in 0..self.links.len() {
-                        let bytes = self.links[li].broadcast(self.sender, &reply.payload, now);
+                        let bytes = self.links[li].queue(self.sender, &reply.payload, now);
                         if li == 0 {
                             tlog_write(&mut self.tlog, unix, &bytes);
                         }
@@ -324,6 +322,13 @@ impl Sim {
                     }
                 }
             }
+        }
+    }
+
+    /// Sends what every link has queued.
+    pub fn flush_links(&mut self) {
+        for link in &mut self.links {
+            link.flush();
         }
     }
 
