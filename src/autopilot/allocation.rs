@@ -205,8 +205,13 @@ impl Allocator {
 
     /// `B u` for squared speeds `u`.
     pub fn effect_of_squared(&self, u: &[f64; MAX_ROTORS]) -> Demand {
-        let row = |k: usize| (0..self.rotor_count).map(|i| self.effectiveness[k][i] * u[i]).sum::<f64>();
-        Demand { thrust_n: row(0), torque_b_nm: Vec3::new(row(1), row(2), row(3)) }
+        let mut rows = [0.0; 4];
+        for i in 0..self.rotor_count {
+            for (row, effectiveness) in rows.iter_mut().zip(&self.effectiveness) {
+                *row += effectiveness[i] * u[i];
+            }
+        }
+        Demand { thrust_n: rows[0], torque_b_nm: Vec3::new(rows[1], rows[2], rows[3]) }
     }
 
     /// What rotor speeds `speed_radps` produce.
@@ -219,7 +224,10 @@ impl Allocator {
     fn thrust_range(&self, a: &[f64; MAX_ROTORS]) -> Option<(f64, f64)> {
         let t = &self.pseudo_inverse[0];
         let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
-        for i in (0..self.rotor_count).filter(|i| self.failed_mask & (1 << i) == 0) {
+        for i in 0..self.rotor_count {
+            if self.failed_mask & (1 << i) != 0 {
+                continue;
+            }
             let (lower, upper) = (self.u_min - a[i], self.u_max - a[i]);
             if t[i].abs() < 1e-300 {
                 if lower > U_TOLERANCE || upper < -U_TOLERANCE {
@@ -358,9 +366,11 @@ impl Allocator {
         let t = &self.pseudo_inverse[0];
         let mut u = [0.0; MAX_ROTORS];
         let mut rotor_speed_radps = [0.0; MAX_ROTORS];
-        for i in (0..self.rotor_count).filter(|&i| self.failed_mask & (1 << i) == 0) {
-            u[i] = (t[i] * thrust_used + roll_pitch_scale * rp[i] + yaw_scale * y[i]).clamp(self.u_min, self.u_max);
-            rotor_speed_radps[i] = u[i].sqrt();
+        for i in 0..self.rotor_count {
+            if self.failed_mask & (1 << i) == 0 {
+                u[i] = (t[i] * thrust_used + roll_pitch_scale * rp[i] + yaw_scale * y[i]).clamp(self.u_min, self.u_max);
+                rotor_speed_radps[i] = u[i].sqrt();
+            }
         }
         Allocation {
             rotor_speed_radps,

@@ -56,6 +56,9 @@ pub struct RotorMonitor {
     rotor_count: usize,
     /// Motor time constant, s (0: the rotor follows instantly).
     tau_s: f64,
+    /// The motor lag's response over one control step, 1 − e^(−dt/τ), with the dt (s) it is for:
+    /// the step rarely changes, so the exponential is taken when it does.
+    lag_step: (f64, f64),
     min_radps: f64,
     max_radps: f64,
     watches: [Watch; MAX_ROTORS],
@@ -72,6 +75,7 @@ impl RotorMonitor {
         RotorMonitor {
             rotor_count: model.rotor_count,
             tau_s: if model.effects.motor_lag { model.motor_time_constant_s } else { 0.0 },
+            lag_step: (f64::NAN, 1.0),
             min_radps: model.rotor_min_radps,
             max_radps: model.rotor_max_radps,
             watches: [Watch::default(); MAX_ROTORS],
@@ -101,7 +105,10 @@ impl RotorMonitor {
     pub fn commanded(&mut self, command_radps: &[f64; MAX_ROTORS], dt_s: f64) {
         self.t_s += dt_s;
         self.commanded_since_measurement = true;
-        let alpha = if self.tau_s > 0.0 { 1.0 - (-dt_s / self.tau_s).exp() } else { 1.0 };
+        if self.lag_step.0 != dt_s {
+            self.lag_step = (dt_s, if self.tau_s > 0.0 { 1.0 - (-dt_s / self.tau_s).exp() } else { 1.0 });
+        }
+        let alpha = self.lag_step.1;
         for (w, &cmd) in self.watches.iter_mut().zip(command_radps).take(self.rotor_count) {
             let target = cmd.clamp(self.min_radps, self.max_radps);
             w.expected_radps += (target - w.expected_radps) * alpha;
