@@ -418,8 +418,10 @@ impl Tally {
             }
             self.count += 1;
         }
-        let z_b = s.q_nb.transform_vector(&Vec3::z());
-        self.lowest_cos_tilt = self.lowest_cos_tilt.min(z_b.z.clamp(-1.0, 1.0));
+        // The body z axis's earth-z component, R_b^e[2][2] = 1 − 2(q_x² + q_y²): the tilt's cosine.
+        let q = s.q_nb.quaternion();
+        let cos_tilt = 1.0 - 2.0 * (q.i * q.i + q.j * q.j);
+        self.lowest_cos_tilt = self.lowest_cos_tilt.min(cos_tilt.clamp(-1.0, 1.0));
         for i in 0..self.rotor_count {
             self.peak_speed = self.peak_speed.max(s.rotor_speed_radps[i]);
             self.peak_command = self.peak_command.max(v.command_radps[i]);
