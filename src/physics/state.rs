@@ -54,17 +54,6 @@ impl State {
     /// The first physical quantity (time aside) with a non-finite component, if any.
     pub fn first_non_finite(&self) -> Option<&'static str> {
         use crate::math::all_finite;
-        // x·0 is 0 for a finite x and NaN otherwise, and a sum of them never overflows: one pass
-        // answers the common case, where everything is finite.
-        let zeroed = |numbers: &[f64]| numbers.iter().fold(0.0, |sum, x| sum + x * 0.0);
-        let probe = zeroed(self.p_n_m.as_slice())
-            + zeroed(self.v_b_mps.as_slice())
-            + zeroed(self.q_nb.coords.as_slice())
-            + zeroed(self.w_b_radps.as_slice())
-            + zeroed(&self.rotor_speed_radps);
-        if probe == 0.0 {
-            return None;
-        }
         if !all_finite(&self.p_n_m) {
             Some("position")
         } else if !all_finite(&self.v_b_mps) {
