@@ -19,6 +19,35 @@ pub fn euler_rpy(q_nb: &Quat) -> Vec3 {
     Vec3::new(roll, pitch, yaw)
 }
 
+/// The "3-2-1" Euler angles of an attitude with their sines and cosines, read off its rotation
+/// matrix: its third row is `[−sin θ, sin φ·cos θ, cos φ·cos θ]` and its first column
+/// `[cos ψ·cos θ, sin ψ·cos θ, ·]`, so beyond the angles themselves there is no trigonometry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Euler {
+    /// Roll, pitch, yaw, rad, as [`euler_rpy`] gives them.
+    pub rpy: Vec3,
+    /// Their sines and cosines.
+    pub sin: Vec3,
+    pub cos: Vec3,
+}
+
+impl Euler {
+    pub fn of(q_nb: &Quat) -> Self {
+        let r = q_nb.to_rotation_matrix().into_inner();
+        let cos_pitch = (r[(2, 1)] * r[(2, 1)] + r[(2, 2)] * r[(2, 2)]).sqrt();
+        if r[(2, 0)].abs() >= 1.0 || cos_pitch < 1e-9 {
+            // Pitched ±90°: roll and yaw are not apart; nalgebra's convention.
+            let rpy = euler_rpy(q_nb);
+            return Euler { rpy, sin: rpy.map(f64::sin), cos: rpy.map(f64::cos) };
+        }
+        Euler {
+            rpy: Vec3::new(r[(2, 1)].atan2(r[(2, 2)]), (-r[(2, 0)]).asin(), r[(1, 0)].atan2(r[(0, 0)])),
+            sin: Vec3::new(r[(2, 1)] / cos_pitch, -r[(2, 0)], r[(1, 0)] / cos_pitch),
+            cos: Vec3::new(r[(2, 2)] / cos_pitch, cos_pitch, r[(0, 0)] / cos_pitch),
+        }
+    }
+}
+
 /// The attitude with the given roll, pitch, yaw (rad), "3-2-1".
 pub fn quat_from_rpy(roll_rad: f64, pitch_rad: f64, yaw_rad: f64) -> Quat {
     Quat::from_euler_angles(roll_rad, pitch_rad, yaw_rad)
@@ -81,6 +110,17 @@ mod tests {
         }
         let straight_up = quat_from_rpy(0.3, std::f64::consts::FRAC_PI_2, 0.2);
         assert!((yaw_rad(&straight_up) - euler_rpy(&straight_up).z).abs() < 1e-6);
+    }
+
+    #[test]
+    fn euler_with_sines_and_cosines_matches_the_angles() {
+        let half_pi = std::f64::consts::FRAC_PI_2;
+        for (roll, pitch, yaw) in [(0.1, -0.2, 2.5), (-1.2, 0.7, -3.1), (3.0, -1.5, 0.2), (0.3, half_pi, 0.2)] {
+            let q = quat_from_rpy(roll, pitch, yaw);
+            let e = Euler::of(&q);
+            assert!((e.rpy - euler_rpy(&q)).norm() < 1e-9, "{roll} {pitch} {yaw}: {:?}", e.rpy);
+            assert!((e.sin - e.rpy.map(f64::sin)).norm() < 1e-9 && (e.cos - e.rpy.map(f64::cos)).norm() < 1e-9);
+        }
     }
 
     #[test]

@@ -11,7 +11,7 @@ use super::config::AutopilotConfig;
 use super::pid::{Block, Pid};
 use super::rotor_monitor::{FailureDetection, RotorMonitor};
 use super::{Estimate, Setpoint, YawSetpoint};
-use crate::math::{euler_rpy, wrap_pi, Mat3, Vec3};
+use crate::math::{wrap_pi, Euler, Mat3, Vec3};
 use crate::physics::{Model, MAX_ROTORS};
 
 /// Pilot and attitude-setpoint driving of the cascade.
@@ -271,12 +271,12 @@ impl Cascade {
         if !(dt_s.is_finite() && dt_s > 0.0 && est.is_finite()) {
             return self.last_command;
         }
-        // The Euler angles of the estimate, once per update (each costs two atan2 and an asin).
-        let rpy = euler_rpy(&est.q_nb);
-        let reference = self.advance_reference(sp, est, rpy.z, dt_s);
-        let (attitude, tilt_limited) = self.position_control(&reference, est, rpy.z, dt_s);
+        // The Euler angles of the estimate and their sines and cosines, once per update.
+        let euler = Euler::of(&est.q_nb);
+        let reference = self.advance_reference(sp, est, euler.rpy.z, dt_s);
+        let (attitude, tilt_limited) = self.position_control(&reference, est, &euler, dt_s);
         // `attitude_control` records the (just advanced) reference in the diagnostics.
-        let command = self.attitude_control(&attitude, est, &rpy, dt_s);
+        let command = self.attitude_control(&attitude, est, &euler, dt_s);
         if let Some(d) = self.diagnostics.as_mut() {
             d.tilt_limited = tilt_limited;
         }
@@ -288,7 +288,7 @@ impl Cascade {
         if !(dt_s.is_finite() && dt_s > 0.0 && est.is_finite()) {
             return self.last_command;
         }
-        self.attitude_control(attitude, est, &euler_rpy(&est.q_nb), dt_s)
+        self.attitude_control(attitude, est, &Euler::of(&est.q_nb), dt_s)
     }
 
     /// Moves the reference toward the setpoint within the limits (and within a leash of the
@@ -380,8 +380,14 @@ impl Cascade {
     }
 
     /// Position PIDs → desired acceleration → thrust vector within the thrust and tilt limits →
-    /// roll/pitch at the current yaw and collective thrust.
-    fn position_control(&mut self, r: &Reference, est: &Estimate, yaw: f64, dt_s: f64) -> (AttitudeSetpoint, bool) {
+    /// roll/pitch at the current yaw (`euler`: the estimate's angles) and collective thrust.
+    fn position_control(
+        &mut self,
+        r: &Reference,
+        est: &Estimate,
+        euler: &Euler,
+        dt_s: f64,
+    ) -> (AttitudeSetpoint, bool) {
         let l = self.config.limits;
         let e = r.p_n_m - est.p_n_m;
         let e_rate = r.v_n_mps - est.v_n_mps;
@@ -414,7 +420,7 @@ impl Cascade {
             z_block,
         ];
 
-        let (sin_yaw, cos_yaw) = yaw.sin_cos();
+        let (sin_yaw, cos_yaw) = (euler.sin.z, euler.cos.z);
         let forward = cos_yaw * h.x + sin_yaw * h.y;
         let right = -sin_yaw * h.x + cos_yaw * h.y;
         let pitch_rad = (-forward).atan2(up);
@@ -429,11 +435,18 @@ impl Cascade {
         (attitude, tilt_limited)
     }
 
-    /// Attitude PIDs on the Euler-angle errors (`rpy`: the estimate's) mapped to body axes →
+    /// Attitude PIDs on the Euler-angle errors (`euler`: the estimate's) mapped to body axes →
     /// torque → allocation.
-    fn attitude_control(&mut self, sp: &AttitudeSetpoint, est: &Estimate, rpy: &Vec3, dt_s: f64) -> [f64; MAX_ROTORS] {
-        let (sin_roll, cos_roll) = rpy.x.sin_cos();
-        let (sin_pitch, cos_pitch) = rpy.y.sin_cos();
+    fn attitude_control(
+        &mut self,
+        sp: &AttitudeSetpoint,
+        est: &Estimate,
+        euler: &Euler,
+        dt_s: f64,
+    ) -> [f64; MAX_ROTORS] {
+        let rpy = &euler.rpy;
+        let (sin_roll, cos_roll) = (euler.sin.x, euler.cos.x);
+        let (sin_pitch, cos_pitch) = (euler.sin.y, euler.cos.y);
         // Euler rates → body rates (the inverse of paper eq. 16-17): ω = W·[φ̇, θ̇, ψ̇].
         let w_matrix =
             Mat3::new(1.0, 0.0, -sin_pitch, 0.0, cos_roll, sin_roll * cos_pitch, 0.0, -sin_roll, cos_roll * cos_pitch);

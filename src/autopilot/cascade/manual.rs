@@ -5,7 +5,7 @@
 use super::super::pid::Block;
 use super::super::Estimate;
 use super::{AttitudeSetpoint, Cascade, Reference};
-use crate::math::{euler_rpy, wrap_pi, Vec3};
+use crate::math::{wrap_pi, Euler, Vec3};
 use crate::physics::MAX_ROTORS;
 
 /// What Altitude mode (PX4's ALTCTL) asks of the cascade.
@@ -53,8 +53,8 @@ impl Cascade {
             return self.last_command;
         }
         let l = self.config.limits;
-        let rpy = euler_rpy(&est.q_nb);
-        let yaw_now = rpy.z;
+        let euler = Euler::of(&est.q_nb);
+        let yaw_now = euler.rpy.z;
         let r = self.reference.get_or_insert(Reference {
             p_n_m: est.p_n_m,
             v_n_mps: est.v_n_mps,
@@ -110,7 +110,7 @@ impl Cascade {
         ];
         let max_tilt = l.max_tilt_deg.to_radians();
         let (roll_rad, pitch_rad) = (sp.roll_rad.clamp(-max_tilt, max_tilt), sp.pitch_rad.clamp(-max_tilt, max_tilt));
-        let vertical = (rpy.x.cos() * rpy.y.cos()).max(0.5);
+        let vertical = (euler.cos.x * euler.cos.y).max(0.5);
         let thrust_n = (self.mass_kg * up / vertical).clamp(self.mass_kg * s_min, self.max_thrust_n);
         let attitude = AttitudeSetpoint {
             roll_rad,
@@ -119,7 +119,7 @@ impl Cascade {
             yaw_rate_radps: reference.yaw_rate_radps,
             thrust_n,
         };
-        self.attitude_control(&attitude, est, &rpy, dt_s)
+        self.attitude_control(&attitude, est, &euler, dt_s)
     }
 }
 
@@ -181,7 +181,7 @@ mod tests {
         let forward =
             AltitudeSetpoint { climb_mps: 0.0, roll_rad: 0.0, pitch_rad: -10f64.to_radians(), yaw_rate_radps: 0.0 };
         let s = fly(&model, &mut c, &forward, 4.0, s);
-        let rpy = euler_rpy(&s.q_nb);
+        let rpy = crate::math::euler_rpy(&s.q_nb);
         assert!((rpy.y.to_degrees() + 10.0).abs() < 1.0, "pitch {:.2}°", rpy.y.to_degrees());
         assert!(s.v_n_mps().x > 3.0, "flies north at {:.2} m/s", s.v_n_mps().x);
         assert!((s.p_n_m.z + 10.0).abs() < 0.5, "altitude kept: {:.2}", -s.p_n_m.z);
