@@ -190,13 +190,14 @@ impl Allocator {
         self.yaw_controlled
     }
 
+    /// Whether rotor index `i` is in use (not left out as failed).
+    fn in_use(&self, i: usize) -> bool {
+        self.failed_mask & (1 << i) == 0
+    }
+
     /// The most collective thrust the rotors in use can give, N.
     pub fn max_thrust_n(&self) -> f64 {
-        (0..self.rotor_count)
-            .filter(|i| self.failed_mask & (1 << i) == 0)
-            .map(|i| self.effectiveness[0][i])
-            .sum::<f64>()
-            * self.u_max
+        (0..self.rotor_count).filter(|&i| self.in_use(i)).map(|i| self.effectiveness[0][i]).sum::<f64>() * self.u_max
     }
 
     pub fn rotor_count(&self) -> usize {
@@ -225,7 +226,7 @@ impl Allocator {
         let t = &self.pseudo_inverse[0];
         let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
         for i in 0..self.rotor_count {
-            if self.failed_mask & (1 << i) != 0 {
+            if !self.in_use(i) {
                 continue;
             }
             let (lower, upper) = (self.u_min - a[i], self.u_max - a[i]);
@@ -267,7 +268,7 @@ impl Allocator {
                 alpha = f64::NEG_INFINITY;
             }
         };
-        for i in (0..self.rotor_count).filter(|i| self.failed_mask & (1 << i) == 0) {
+        for i in (0..self.rotor_count).filter(|&i| self.in_use(i)) {
             if t[i].abs() < 1e-300 {
                 // u_min ≤ α·rp ≤ u_max, whatever the thrust.
                 constrain(self.u_min, -rp[i]);
@@ -367,7 +368,7 @@ impl Allocator {
         let mut u = [0.0; MAX_ROTORS];
         let mut rotor_speed_radps = [0.0; MAX_ROTORS];
         for i in 0..self.rotor_count {
-            if self.failed_mask & (1 << i) == 0 {
+            if self.in_use(i) {
                 u[i] = (t[i] * thrust_used + roll_pitch_scale * rp[i] + yaw_scale * y[i]).clamp(self.u_min, self.u_max);
                 rotor_speed_radps[i] = u[i].sqrt();
             }
