@@ -306,8 +306,8 @@ impl Allocator {
         let y: [f64; MAX_ROTORS] = std::array::from_fn(|i| yaw[i] * tz);
         // Without airmode a thrust range that starts above the demand would raise the thrust.
         let tolerance = 1e-9 * thrust.abs().max(1.0);
-        let thrust_cap = (self.airmode == Airmode::Off).then_some(thrust + tolerance);
-        let allowed = |range: Option<(f64, f64)>| range.filter(|r| thrust_cap.is_none_or(|cap| r.0 <= cap));
+        let thrust_cap = (self.airmode == Airmode::Off).then_some(thrust);
+        let allowed = |range: Option<(f64, f64)>| range.filter(|r| thrust_cap.is_none_or(|cap| r.0 <= cap + tolerance));
 
         // With roll/pitch/yaw airmode, one thrust that fits all three torques is taken if any does.
         if self.airmode == Airmode::RollPitchYaw {
@@ -321,7 +321,7 @@ impl Allocator {
         let (roll_pitch_scale, range) = match allowed(self.thrust_range(&rp)) {
             Some(range) => (1.0, range),
             None => {
-                let alpha = self.largest_roll_pitch_scale(&rp, thrust_cap.map(|_| thrust));
+                let alpha = self.largest_roll_pitch_scale(&rp, thrust_cap);
                 let scaled: [f64; MAX_ROTORS] = std::array::from_fn(|i| alpha * rp[i]);
                 // No roll/pitch at all fits below the demand (it is under the rotors' idle
                 // thrust): the idle floor raises it whatever the mode.
