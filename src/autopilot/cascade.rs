@@ -107,6 +107,8 @@ pub struct Cascade {
     gravity_mps2: f64,
     /// Σ b_i ω_max², N.
     max_thrust_n: f64,
+    /// tan of the tilt limit (`limits.max_tilt_deg`), kept in step by `set_config`.
+    tan_max_tilt: f64,
     position: [Pid; 3],
     attitude: [Pid; 3],
     reference: Option<Reference>,
@@ -131,6 +133,7 @@ impl Cascade {
             inertia_kgm2: *model.inertia.kgm2(),
             gravity_mps2: model.gravity_mps2,
             max_thrust_n: model.total_thrust_coefficient() * model.rotor_max_radps.powi(2),
+            tan_max_tilt: 0.0, // set by set_config below
             position: [pid(gains.x), pid(gains.y), pid(gains.z)],
             attitude: [pid(gains.roll), pid(gains.pitch), pid(gains.yaw)],
             reference: None,
@@ -149,6 +152,7 @@ impl Cascade {
         self.config = *config;
         let g = config.gains;
         let l = config.limits;
+        self.tan_max_tilt = l.max_tilt_deg.to_radians().tan();
         for (pid, gains) in self.position.iter_mut().zip([g.x, g.y, g.z]) {
             pid.gains = gains;
             pid.integral_limit = l.position_integral_limit_mps2;
@@ -408,7 +412,7 @@ impl Cascade {
         } else {
             Block::None
         };
-        let h_max = (l.max_tilt_deg.to_radians().tan() * up).min((s_max * s_max - up * up).max(0.0).sqrt());
+        let h_max = (self.tan_max_tilt * up).min((s_max * s_max - up * up).max(0.0).sqrt());
         let mut h = Vec3::new(a_n.x, a_n.y, 0.0);
         let tilt_limited = h.norm() > h_max;
         if tilt_limited {
