@@ -125,52 +125,65 @@ pub fn step(model: &Model, state: &State, inputs: &Inputs, dt_s: f64) -> Result<
     for (target, &cmd) in target_radps[..n].iter_mut().zip(&commands[..n]) {
         *target = model.clamp_rotor_speed(cmd);
     }
-    let mut s0 = *state;
-    if !model.effects.motor_lag {
-        s0.rotor_speed_radps[..n].copy_from_slice(&target_radps[..n]);
-    }
+    // Ideal rotors (no motor lag) are at their commands; a copy of the state is made only then.
+    let ideal_rotors;
+    let s0 = if model.effects.motor_lag {
+        state
+    } else {
+        let mut rotor_speed_radps = state.rotor_speed_radps;
+        rotor_speed_radps[..n].copy_from_slice(&target_radps[..n]);
+        ideal_rotors = State { rotor_speed_radps, ..*state };
+        &ideal_rotors
+    };
 
     let held = model.step_constants(inputs.vbat_v, &inputs.gust_n_mps);
-    let mut next = if s0.on_ground && !lifts_off(model, &held, &s0) {
+    let t_s = state.t_s + dt_s;
+    if s0.on_ground && !lifts_off(model, &held, s0) {
         // Only the motors move while the vehicle rests on the ground.
-        let mut rest = s0;
+        let mut rest = *s0;
         if model.effects.motor_lag {
             let alpha = 1.0 - (-dt_s / model.motor_time_constant_s).exp();
             for (speed, &target) in rest.rotor_speed_radps[..n].iter_mut().zip(&target_radps[..n]) {
                 *speed += (target - *speed) * alpha;
             }
         }
-        rest
-    } else {
-        s0.on_ground = false;
-        let k1 = derivative(model, &held, &s0, &target_radps);
-        let k2 = derivative(model, &held, &advanced(&s0, &k1, 0.5 * dt_s), &target_radps);
-        let k3 = derivative(model, &held, &advanced(&s0, &k2, 0.5 * dt_s), &target_radps);
-        let k4 = derivative(model, &held, &advanced(&s0, &k3, dt_s), &target_radps);
-        let rotor_dot =
-            std::array::from_fn(|i| k1.rotor_dot[i] + 2.0 * (k2.rotor_dot[i] + k3.rotor_dot[i]) + k4.rotor_dot[i]);
-        let sum = Derivative {
-            p_dot_n: k1.p_dot_n + 2.0 * (k2.p_dot_n + k3.p_dot_n) + k4.p_dot_n,
-            v_dot_b: k1.v_dot_b + 2.0 * (k2.v_dot_b + k3.v_dot_b) + k4.v_dot_b,
-            q_dot: k1.q_dot + 2.0 * (k2.q_dot + k3.q_dot) + k4.q_dot,
-            w_dot_b: k1.w_dot_b + 2.0 * (k2.w_dot_b + k3.w_dot_b) + k4.w_dot_b,
-            rotor_dot,
-        };
-        let mut next = advanced(&s0, &sum, dt_s / 6.0);
-        // Back to a unit quaternion (a product with 1/|q| rather than four divisions).
-        let q = next.q_nb.into_inner();
-        next.q_nb = Quat::new_unchecked(q * (1.0 / q.norm()));
-        for speed in &mut next.rotor_speed_radps[..n] {
-            *speed = model.clamp_rotor_speed(*speed);
-        }
-        if next.p_n_m.z >= -model.gear_height_m {
-            touch_down(model, &mut next);
-        }
-        next
+        return checked(rest, t_s);
+    }
+    let k1 = derivative(model, &held, s0, &target_radps);
+    let k2 = derivative(model, &held, &advanced(s0, &k1, 0.5 * dt_s), &target_radps);
+    let k3 = derivative(model, &held, &advanced(s0, &k2, 0.5 * dt_s), &target_radps);
+    let k4 = derivative(model, &held, &advanced(s0, &k3, dt_s), &target_radps);
+    let rotor_dot =
+        std::array::from_fn(|i| k1.rotor_dot[i] + 2.0 * (k2.rotor_dot[i] + k3.rotor_dot[i]) + k4.rotor_dot[i]);
+    let sum = Derivative {
+        p_dot_n: k1.p_dot_n + 2.0 * (k2.p_dot_n + k3.p_dot_n) + k4.p_dot_n,
+        v_dot_b: k1.v_dot_b + 2.0 * (k2.v_dot_b + k3.v_dot_b) + k4.v_dot_b,
+        q_dot: k1.q_dot + 2.0 * (k2.q_dot + k3.q_dot) + k4.q_dot,
+        w_dot_b: k1.w_dot_b + 2.0 * (k2.w_dot_b + k3.w_dot_b) + k4.w_dot_b,
+        rotor_dot,
     };
-    next.t_s = state.t_s + dt_s;
+    let mut next = advanced(s0, &sum, dt_s / 6.0);
+    // In the air (a vehicle that lifts off leaves the ground in this step).
+    next.on_ground = false;
+    // Back to a unit quaternion (a product with 1/|q| rather than four divisions).
+    let q = next.q_nb.into_inner();
+    next.q_nb = Quat::new_unchecked(q * (1.0 / q.norm()));
+    for speed in &mut next.rotor_speed_radps[..n] {
+        *speed = model.clamp_rotor_speed(*speed);
+    }
+    if next.p_n_m.z >= -model.gear_height_m {
+        touch_down(model, &mut next);
+    }
+    checked(next, t_s)
+}
+
+/// `next` at time `t_s`, or the divergence if some quantity of it is not finite. (Each way out of
+/// `step` ends here, so that the new state is written once, into the result.)
+#[inline(always)]
+fn checked(mut next: State, t_s: f64) -> Result<State, StepError> {
+    next.t_s = t_s;
     match next.first_non_finite() {
-        Some(quantity) => Err(StepError::Diverged { t_s: next.t_s, quantity }),
+        Some(quantity) => Err(StepError::Diverged { t_s, quantity }),
         None => Ok(next),
     }
 }

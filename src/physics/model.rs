@@ -328,15 +328,24 @@ impl Model {
         // factors only the ground effect moves with the state.
         let mut thrust_n = [0.0; MAX_ROTORS];
         let down_b = r_nb.row(2).transpose();
+        // The ground effect's factor on each rotor's thrust, in a pass of its own: its divisions then
+        // overlap one another instead of holding up the sums below.
+        let mut ground_factor = [1.0; MAX_ROTORS];
+        if e.ground_effect {
+            for (factor, rotor) in ground_factor.iter_mut().zip(rotors) {
+                let height_m = -(state.p_n_m.z + down_b.dot(&rotor.p_b_m));
+                *factor = ground_effect_factor(self.rotor_radius_m, height_m);
+            }
+        }
         let (mut thrust_z, mut thrust_tau_x, mut thrust_tau_y, mut reaction_z) = (0.0, 0.0, 0.0, 0.0);
         let mut spin_sum_radps = 0.0;
         let (mut per_speed_sum, mut spin_per_speed_sum, mut moment_sum, mut spin_moment_sum) = (0.0, 0.0, zero, zero);
-        let per_rotor = rotors.iter().zip(&held.thrust_scale_ns2).zip(speeds).zip(thrust_n.iter_mut());
-        for (((rotor, &thrust_scale), &speed), thrust_n) in per_rotor {
+        let per_rotor =
+            rotors.iter().zip(&held.thrust_scale_ns2).zip(speeds).zip(&ground_factor).zip(thrust_n.iter_mut());
+        for ((((rotor, &thrust_scale), &speed), &ground), thrust_n) in per_rotor {
             let mut per_speed = thrust_scale * speed;
             if e.ground_effect {
-                let height_m = -(state.p_n_m.z + down_b.dot(&rotor.p_b_m));
-                per_speed *= ground_effect_factor(self.rotor_radius_m, height_m);
+                per_speed *= ground;
             }
             let thrust = per_speed * speed;
             *thrust_n = thrust;
