@@ -58,6 +58,13 @@ pub fn signed_square(x: &Vec3) -> Vec3 {
     x.component_mul(&x.abs())
 }
 
+/// The cosine of the tilt of `q_nb` (of the body z axis from earth vertical), in [−1, 1]: the
+/// rotation matrix's R_b^e[2][2] = 1 − 2(q_x² + q_y²).
+pub fn cos_tilt(q_nb: &Quat) -> f64 {
+    let q = q_nb.quaternion();
+    (1.0 - 2.0 * (q.i * q.i + q.j * q.j)).clamp(-1.0, 1.0)
+}
+
 /// The yaw (heading, rad) of `q_nb` alone, as [`euler_rpy`] gives it (0 at ±90° pitch), with one
 /// atan2 instead of two and an asin.
 pub fn yaw_rad(q_nb: &Quat) -> f64 {

@@ -19,7 +19,7 @@ pub use plots::PlotError;
 
 use crate::autopilot::{AutopilotConfig, Cascade, Estimate, Reference, Setpoint, YawSetpoint};
 use crate::flightlog::{LogWriter, Sample};
-use crate::math::{wrap_pi, yaw_rad, Vec3};
+use crate::math::{cos_tilt, wrap_pi, yaw_rad, Vec3};
 use crate::physics::sensor_suite::Readings;
 use crate::physics::sensors::{Reading, SensorNoise, Sensors};
 use crate::physics::{Model, State, StepError, DT_S, MAX_ROTORS};
@@ -418,10 +418,7 @@ impl Tally {
             }
             self.count += 1;
         }
-        // The body z axis's earth-z component, R_b^e[2][2] = 1 − 2(q_x² + q_y²): the tilt's cosine.
-        let q = s.q_nb.quaternion();
-        let cos_tilt = 1.0 - 2.0 * (q.i * q.i + q.j * q.j);
-        self.lowest_cos_tilt = self.lowest_cos_tilt.min(cos_tilt.clamp(-1.0, 1.0));
+        self.lowest_cos_tilt = self.lowest_cos_tilt.min(cos_tilt(&s.q_nb));
         for i in 0..self.rotor_count {
             self.peak_speed = self.peak_speed.max(s.rotor_speed_radps[i]);
             self.peak_command = self.peak_command.max(v.command_radps[i]);

@@ -3,7 +3,7 @@
 
 use super::plan::{Flight, Limits, Plan};
 use super::RunSpec;
-use crate::math::Vec3;
+use crate::math::{cos_tilt, Vec3};
 use crate::physics::{Model, State, DT_S};
 use crate::scenario::{simulate_until, StepView};
 use crate::simulation::SimConfig;
@@ -107,6 +107,8 @@ pub(super) struct Judge {
     sq_sum: f64,
     max_error_m: f64,
     lowest_cos_tilt: f64,
+    /// cos of `limits.flip_tilt_deg`.
+    cos_flip_tilt: f64,
     peak_speed: f64,
     saturated_steps: u64,
     pub(super) airborne_before: Option<State>,
@@ -117,7 +119,7 @@ pub(super) struct Judge {
 }
 
 fn tilt_deg(state: &State) -> f64 {
-    state.q_nb.transform_vector(&Vec3::z()).z.clamp(-1.0, 1.0).acos().to_degrees()
+    cos_tilt(&state.q_nb).acos().to_degrees()
 }
 
 impl Judge {
@@ -133,6 +135,7 @@ impl Judge {
             sq_sum: 0.0,
             max_error_m: 0.0,
             lowest_cos_tilt: 1.0,
+            cos_flip_tilt: limits.flip_tilt_deg.to_radians().cos(),
             peak_speed: 0.0,
             saturated_steps: 0,
             airborne_before: None,
@@ -154,8 +157,8 @@ impl Judge {
             self.max_error_m = self.max_error_m.max(e);
             self.count += 1;
         }
-        let z_b = state.q_nb.transform_vector(&Vec3::z()).z.clamp(-1.0, 1.0);
-        self.lowest_cos_tilt = self.lowest_cos_tilt.min(z_b);
+        let cos_tilt_now = cos_tilt(&state.q_nb);
+        self.lowest_cos_tilt = self.lowest_cos_tilt.min(cos_tilt_now);
         let speeds = &state.rotor_speed_radps[..self.rotor_count];
         self.peak_speed = speeds.iter().fold(self.peak_speed, |m, &w| m.max(w));
         let airborne = !state.on_ground;
@@ -167,8 +170,9 @@ impl Judge {
         let l = self.limits;
         if airborne {
             self.took_off = true;
-            let tilt = tilt_deg(state);
-            if tilt > l.flip_tilt_deg {
+            // Tilted past the limit: a cosine below the limit's (the arccosine only for the reason).
+            if cos_tilt_now < self.cos_flip_tilt {
+                let tilt = tilt_deg(state);
                 return self.end(Outcome::Crashed, format!("flipped: tilted {tilt:.0} deg at t = {t:.2} s"));
             }
             let from_start = state.p_n_m - self.start_n_m;
