@@ -131,6 +131,21 @@ mod tests {
     }
 
     #[test]
+    fn the_tilt_cosine_is_the_body_z_axis_on_earth_vertical() {
+        for (roll, pitch, yaw) in
+            [(0.0, 0.0, 1.0), (0.1, -0.2, 2.5), (-1.2, 0.7, -3.1), (3.0, -1.5, 0.2), (3.1, 0.0, 0.0)]
+        {
+            let q = quat_from_rpy(roll, pitch, yaw);
+            let expected = q.transform_vector(&Vec3::z()).z;
+            assert!((cos_tilt(&q) - expected).abs() < 1e-15, "{roll} {pitch} {yaw}");
+            // Roll and pitch alone: cos θ·cos φ.
+            assert!((cos_tilt(&q) - roll.cos() * pitch.cos()).abs() < 1e-12);
+        }
+        // Upside down, exactly −1 (and never past it).
+        assert_eq!(cos_tilt(&quat_from_rpy(std::f64::consts::PI, 0.0, 0.0)), -1.0);
+    }
+
+    #[test]
     fn wrap_pi_range() {
         assert_eq!(wrap_pi(std::f64::consts::PI), std::f64::consts::PI);
         assert_eq!(wrap_pi(-std::f64::consts::PI), std::f64::consts::PI);

@@ -189,3 +189,26 @@ fn typical_sensors_fly_on_the_estimate_seeded_per_run() {
     assert_eq!(fly_run(&typical, 1).metrics, fly_run(&typical, 1).metrics, "deterministic");
     assert_ne!(fly_run(&typical, 1).metrics.tracking_rmse_m, b.tracking_rmse_m, "each run its own noise");
 }
+
+#[test]
+fn the_judge_calls_a_tilt_past_the_limit_in_the_air_a_flip() {
+    use super::judge::{Judge, Outcome};
+    use crate::math::{quat_from_rpy, Vec3};
+    use crate::physics::{Model, State};
+    use std::ops::ControlFlow;
+    let model = Model::try_from(&crate::airframe::Airframe::falcon_v5()).unwrap();
+    let limits = plan::Limits { flip_tilt_deg: 90.0, ..Default::default() };
+    let start = Vec3::new(0.0, 0.0, -10.0);
+    let airborne_tilted = |roll_deg: f64| {
+        let mut state = State::at_rest(start, 0.0, model.gear_height_m);
+        state.on_ground = false;
+        state.q_nb = quat_from_rpy(roll_deg.to_radians(), 0.0, 0.0);
+        state
+    };
+    let mut judge = Judge::new(limits, start, 0.0, &model);
+    assert_eq!(judge.add(&airborne_tilted(89.0), None, &[]), ControlFlow::Continue(()));
+    assert_eq!(judge.add(&airborne_tilted(91.0), None, &[]), ControlFlow::Break(()));
+    let (outcome, reason) = judge.ended.clone().unwrap();
+    assert_eq!(outcome, Outcome::Crashed);
+    assert!(reason.starts_with("flipped: tilted 91 deg"), "{reason}");
+}
