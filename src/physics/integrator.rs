@@ -126,13 +126,12 @@ pub fn step(model: &Model, state: &State, inputs: &Inputs, dt_s: f64) -> Result<
         *target = model.clamp_rotor_speed(cmd);
     }
     // Ideal rotors (no motor lag) are at their commands; a copy of the state is made only then.
-    let ideal_rotors;
+    let mut ideal_rotors;
     let s0 = if model.effects.motor_lag {
         state
     } else {
-        let mut rotor_speed_radps = state.rotor_speed_radps;
-        rotor_speed_radps[..n].copy_from_slice(&target_radps[..n]);
-        ideal_rotors = State { rotor_speed_radps, ..*state };
+        ideal_rotors = *state;
+        ideal_rotors.rotor_speed_radps[..n].copy_from_slice(&target_radps[..n]);
         &ideal_rotors
     };
 
