@@ -289,11 +289,12 @@ impl Model {
     /// the step (the battery voltage, the turbulence gust on top of the mean wind) in `held`.
     ///
     /// This is the inner loop of every flight, written for speed: one pass over the rotors with
-    /// the sums in local accumulators (after a pass for the ground effect's divisions), the terms that are linear in a per-rotor quantity summed
-    /// through that quantity (blade flapping, the K terms), and the cross products written out
-    /// for forces with zero components (`p × [0, 0, −T]`, `p × [F_x, F_y, 0]`). The sums are the
-    /// same as term by term, rotor by rotor; only the rounding of the regrouped sums differs
-    /// (relative 1e-16; `physics::tests` check every term against its per-rotor formula).
+    /// the sums in local accumulators (after a pass for the ground effect's divisions), the terms
+    /// that are linear in a per-rotor quantity summed through that quantity (blade flapping, the K
+    /// terms), and the cross products written out for forces with zero components
+    /// (`p × [0, 0, −T]`, `p × [F_x, F_y, 0]`). The sums are the same as term by term, rotor by
+    /// rotor; only the rounding of the regrouped sums differs (relative 1e-16; `physics::tests`
+    /// check every term against its per-rotor formula).
     pub(crate) fn terms_with(
         &self,
         state: &State,
