@@ -91,6 +91,9 @@ pub struct Allocator {
 
 /// Tolerance of the feasibility checks, in units of u = ω² (rad²/s²).
 const U_TOLERANCE: f64 = 1e-6;
+/// A rotor whose share of the collective thrust `|t_i|` is below this takes no part in it (a
+/// failed rotor's exact zero, or round-off); `thrust_range` and `largest_roll_pitch_scale` agree.
+const MIN_THRUST_SHARE: f64 = 1e-300;
 
 /// The pseudo-inverse of the `rows` × n matrix `b` as `[[f64; MAX_ROTORS]; 4]` columns, and
 /// whether it inverts `b` exactly (`B·B⁺ = I`: every row can be made).
@@ -230,7 +233,7 @@ impl Allocator {
                 continue;
             }
             let (lower, upper) = (self.u_min - a[i], self.u_max - a[i]);
-            if t[i].abs() < 1e-300 {
+            if t[i].abs() < MIN_THRUST_SHARE {
                 if lower > U_TOLERANCE || upper < -U_TOLERANCE {
                     return None;
                 }
@@ -269,7 +272,7 @@ impl Allocator {
             }
         };
         for i in (0..self.rotor_count).filter(|&i| self.in_use(i)) {
-            if t[i].abs() < 1e-300 {
+            if t[i].abs() < MIN_THRUST_SHARE {
                 // u_min ≤ α·rp ≤ u_max, whatever the thrust.
                 constrain(self.u_min, -rp[i]);
                 constrain(-self.u_max, rp[i]);
