@@ -8,6 +8,7 @@
 use super::effects::Effects;
 use super::state::{Inputs, State};
 use crate::math::{signed_square, Mat3, Vec3};
+use wide::{f64x2, CmpLe};
 
 /// The most rotors one vehicle may have (fixed-size arrays keep the step allocation-free).
 pub const MAX_ROTORS: usize = 12;
@@ -165,24 +166,17 @@ pub struct Terms {
 impl Terms {
     /// The non-gravitational force on the body, N (what an accelerometer feels, times m).
     pub fn force_b(&self) -> Vec3 {
-        self.thrust_f_b
-            + self.linear_friction_f_b
-            + self.flapping_f_b
-            + self.rotor_drag_f_b
-            + self.translational_drag_f_b
-            + self.profile_drag_f_b
+        // The terms of the rotor pass (thrust, blade flapping) come last, so that the additions
+        // of the others need not wait for that pass.
+        (self.linear_friction_f_b + self.rotor_drag_f_b + self.translational_drag_f_b + self.profile_drag_f_b)
+            + (self.thrust_f_b + self.flapping_f_b)
     }
 
     /// The external torque on the body, N·m (eq. 41 without the −ω × Iω term).
     pub fn torque_b(&self) -> Vec3 {
-        self.thrust_tau_b
-            + self.reaction_tau_b
-            + self.gyroscopic_tau_b
-            + self.angular_friction_tau_b
-            + self.flapping_tau_b
-            + self.rotor_drag_tau_b
-            + self.translational_drag_tau_b
-            + self.profile_drag_tau_b
+        // As in `force_b`, the terms of the rotor pass come last.
+        (self.angular_friction_tau_b + self.rotor_drag_tau_b + self.translational_drag_tau_b + self.profile_drag_tau_b)
+            + ((self.thrust_tau_b + self.flapping_tau_b) + (self.reaction_tau_b + self.gyroscopic_tau_b))
     }
 }
 
@@ -295,6 +289,7 @@ impl Model {
     /// (`p × [0, 0, −T]`, `p × [F_x, F_y, 0]`). The sums are the same as term by term, rotor by
     /// rotor; only the rounding of the regrouped sums differs (relative 1e-16; `physics::tests`
     /// check every term against its per-rotor formula).
+    #[inline(always)]
     pub(crate) fn terms_with(
         &self,
         state: &State,
@@ -308,7 +303,6 @@ impl Model {
         // v_p: horizontal body-frame velocity, the CG's for every rotor as the paper writes it.
         let v_p = Vec3::new(v_air.x, v_air.y, 0.0);
         let rotors = self.rotors();
-        let speeds = &rotor_speed_radps[..rotors.len()];
         // Every sum below runs in rotor order in a local accumulator (kept in registers).
         let zero = Vec3::zeros();
 
@@ -329,42 +323,62 @@ impl Model {
         // factors only the ground effect moves with the state.
         let mut thrust_n = [0.0; MAX_ROTORS];
         let down_b = r_nb.row(2).transpose();
-        // The ground effect's factor on each rotor's thrust, in a pass of its own: its divisions then
-        // overlap one another instead of holding up the sums below.
-        let mut ground_factor = [1.0; MAX_ROTORS];
-        if e.ground_effect {
-            for (factor, rotor) in ground_factor.iter_mut().zip(rotors) {
-                let height_m = -(state.p_n_m.z + down_b.dot(&rotor.p_b_m));
-                *factor = ground_effect_factor(self.rotor_radius_m, height_m);
-            }
-        }
-        let (mut thrust_z, mut thrust_tau_x, mut thrust_tau_y, mut reaction_z) = (0.0, 0.0, 0.0, 0.0);
-        let mut spin_sum_radps = 0.0;
-        let (mut per_speed_sum, mut spin_per_speed_sum, mut moment_sum, mut spin_moment_sum) = (0.0, 0.0, zero, zero);
-        let per_rotor =
-            rotors.iter().zip(&held.thrust_scale_ns2).zip(speeds).zip(&ground_factor).zip(thrust_n.iter_mut());
-        for ((((rotor, &thrust_scale), &speed), &ground), thrust_n) in per_rotor {
-            let mut per_speed = thrust_scale * speed;
+        // The rotors two at a time, one in each lane of a two-lane register (SSE2, NEON): each sum
+        // is kept per lane, and the lanes are added at the end. Past the rotor count a rotor has
+        // zero coefficients, speed and thrust scale, so a lane without a rotor adds exact zeros.
+        let zero2 = f64x2::ZERO;
+        let (mut thrust_z, mut thrust_tau_x, mut thrust_tau_y, mut reaction_z) = (zero2, zero2, zero2, zero2);
+        let mut spin_sum = zero2;
+        let pairs = rotors.len().div_ceil(2);
+        // T_i/ω_i of each pair, for blade flapping's pass.
+        let mut per_speeds = [zero2; MAX_ROTORS / 2];
+        for (pair, per_speed_out) in per_speeds[..pairs].iter_mut().enumerate() {
+            let (i, j) = (2 * pair, 2 * pair + 1);
+            let (a, b) = (&self.rotors[i], &self.rotors[j]);
+            let lanes = |f: fn(&Rotor) -> f64| f64x2::new([f(a), f(b)]);
+            let (p_x, p_y, spin) = (lanes(|r| r.p_b_m.x), lanes(|r| r.p_b_m.y), lanes(|r| r.spin));
+            let speed = f64x2::new([rotor_speed_radps[i], rotor_speed_radps[j]]);
+            let mut per_speed = f64x2::new([held.thrust_scale_ns2[i], held.thrust_scale_ns2[j]]) * speed;
             if e.ground_effect {
-                per_speed *= ground;
+                let height_m = -(f64x2::splat(state.p_n_m.z)
+                    + p_x * down_b.x
+                    + p_y * down_b.y
+                    + lanes(|r| r.p_b_m.z) * down_b.z);
+                per_speed *= ground_effect_factors(self.rotor_radius_m, height_m);
             }
+            *per_speed_out = per_speed;
             let thrust = per_speed * speed;
-            *thrust_n = thrust;
+            [thrust_n[i], thrust_n[j]] = thrust.to_array();
             // f_i = [0, 0, −T_i]; p_i × f_i = [−p_y·T_i, p_x·T_i, 0].
-            thrust_z += -thrust;
-            thrust_tau_x += rotor.p_b_m.y * -thrust;
-            thrust_tau_y += rotor.p_b_m.x * thrust;
+            thrust_z -= thrust;
+            thrust_tau_x -= p_y * thrust;
+            thrust_tau_y += p_x * thrust;
             // eq. 23, consistent form: counter-clockwise rotors (s = −1) push +z.
-            reaction_z -= rotor.spin * rotor.torque_coefficient * speed * speed;
-            spin_sum_radps += rotor.spin * speed;
-            if e.blade_flapping {
-                let spin_per_speed = rotor.spin * per_speed;
+            reaction_z -= spin * lanes(|r| r.torque_coefficient) * speed * speed;
+            spin_sum += spin * speed;
+        }
+        let (mut per_speed_sum, mut spin_per_speed_sum) = (zero2, zero2);
+        let (mut moment_sum, mut spin_moment_sum) = ([zero2; 3], [zero2; 3]);
+        if e.blade_flapping {
+            for (pair, &per_speed) in per_speeds[..pairs].iter().enumerate() {
+                let (a, b) = (&self.rotors[2 * pair], &self.rotors[2 * pair + 1]);
+                let lanes = |f: fn(&Rotor) -> f64| f64x2::new([f(a), f(b)]);
+                let spin_per_speed = lanes(|r| r.spin) * per_speed;
                 per_speed_sum += per_speed;
                 spin_per_speed_sum += spin_per_speed;
-                moment_sum += per_speed * rotor.p_b_m;
-                spin_moment_sum += spin_per_speed * rotor.p_b_m;
+                for (k, p_k) in [lanes(|r| r.p_b_m.x), lanes(|r| r.p_b_m.y), lanes(|r| r.p_b_m.z)].into_iter().enumerate() {
+                    moment_sum[k] += per_speed * p_k;
+                    spin_moment_sum[k] += spin_per_speed * p_k;
+                }
             }
         }
+        let sum = |lanes: f64x2| lanes.reduce_add();
+        let (thrust_z, thrust_tau_x, thrust_tau_y, reaction_z) =
+            (sum(thrust_z), sum(thrust_tau_x), sum(thrust_tau_y), sum(reaction_z));
+        let spin_sum_radps = sum(spin_sum);
+        let (per_speed_sum, spin_per_speed_sum) = (sum(per_speed_sum), sum(spin_per_speed_sum));
+        let vec = |lanes: [f64x2; 3]| Vec3::new(sum(lanes[0]), sum(lanes[1]), sum(lanes[2]));
+        let (moment_sum, spin_moment_sum) = (vec(moment_sum), vec(spin_moment_sum));
         let (flapping_f_b, flapping_tau_b) = if e.blade_flapping {
             (
                 per_speed_sum * flapping_common + spin_per_speed_sum * flapping_mirrored,
@@ -511,6 +525,15 @@ impl Model {
 /// numbers as the full cross product without the products of zeros.
 fn cross_horizontal(p: &Vec3, f: &Vec3) -> Vec3 {
     Vec3::new(-(p.z * f.y), p.z * f.x, p.x * f.y - p.y * f.x)
+}
+
+/// [`ground_effect_factor`] for two rotors at once.
+fn ground_effect_factors(rotor_radius_m: f64, rotor_height_m: f64x2) -> f64x2 {
+    let cap = f64x2::splat(1.5);
+    let quarter_radius_m = f64x2::splat(0.25 * rotor_radius_m);
+    let height_sq = rotor_height_m * rotor_height_m;
+    let factor = (height_sq / (height_sq - quarter_radius_m * quarter_radius_m)).fast_min(cap);
+    rotor_height_m.cmp_le(quarter_radius_m).blend(cap, factor)
 }
 
 /// Ground-effect thrust gain `min(1/(1 − (r/(4·z_r))²), 1.5)`, 1.5 where undefined (z_r ≤ r/4)
