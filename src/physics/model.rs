@@ -321,7 +321,6 @@ impl Model {
         // torque (eq. 23), Σ s_i ω_i (eq. 27) and the sums blade flapping needs. T_i / ω_i is
         // computed as b_i·ω_i so that a stopped rotor gives 0 (docs/model.md); of the thrust
         // factors only the ground effect moves with the state.
-        let mut thrust_n = [0.0; MAX_ROTORS];
         let down_b = r_nb.row(2).transpose();
         // The rotors two at a time, one in each lane of a two-lane register (SSE2, NEON): each sum
         // is kept per lane, and the lanes are added at the end. Past the rotor count a rotor has
@@ -348,7 +347,6 @@ impl Model {
             }
             *per_speed_out = per_speed;
             let thrust = per_speed * speed;
-            [thrust_n[i], thrust_n[j]] = thrust.to_array();
             // f_i = [0, 0, −T_i]; p_i × f_i = [−p_y·T_i, p_x·T_i, 0].
             thrust_z -= thrust;
             thrust_tau_x -= p_y * thrust;
@@ -409,7 +407,9 @@ impl Model {
         } else if e.translational_drag {
             let disc = 2.0 * self.air_density_kgpm3 * std::f64::consts::PI * self.rotor_radius_m.powi(2);
             let (mut f_b, mut tau_b) = (zero, zero);
-            for (rotor, &thrust) in rotors.iter().zip(&thrust_n) {
+            for (i, rotor) in rotors.iter().enumerate() {
+                // T_i, as the rotor pass made it.
+                let thrust = per_speeds[i / 2].as_array_ref()[i % 2] * rotor_speed_radps[i];
                 let v_induced = (thrust.max(0.0) / disc).sqrt();
                 let force = -(self.k_translational_2 * (-v_air.z + v_induced).powi(4)) * v_p;
                 f_b += force;
