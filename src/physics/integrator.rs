@@ -45,17 +45,14 @@ fn derivative(model: &Model, held: &StepConstants, state: &State, target_radps: 
     let q_dot_v = (q.w * w + q_v.cross(&w)) * 0.5;
     let q_dot = Vector4::new(q_dot_v.x, q_dot_v.y, q_dot_v.z, -0.5 * q_v.dot(&w));
     // First-order lag toward the clamped command (`Model::rotor_acceleration`, with the division
-    // by τ_m a product with 1/τ_m); zero past the rotor count.
-    let mut rotor_dot = [0.0; MAX_ROTORS];
-    if model.effects.motor_lag {
-        let n = model.rotor_count;
+    // by τ_m a product with 1/τ_m). Past the rotor count command and speed are zero, and so is
+    // the derivative: every lane is computed (branch-free).
+    let rotor_dot = if model.effects.motor_lag {
         let rate_per_s = held.inverse_motor_time_constant_per_s;
-        for ((dot, &target), &speed) in
-            rotor_dot[..n].iter_mut().zip(&target_radps[..n]).zip(&state.rotor_speed_radps[..n])
-        {
-            *dot = (target - speed) * rate_per_s;
-        }
-    }
+        std::array::from_fn(|i| (target_radps[i] - state.rotor_speed_radps[i]) * rate_per_s)
+    } else {
+        [0.0; MAX_ROTORS]
+    };
     Derivative {
         p_dot_n: r_nb * state.v_b_mps,
         v_dot_b: model.linear_acceleration_with(state, &r_nb, &terms, held.inverse_mass_per_kg),
