@@ -192,6 +192,9 @@ pub(crate) struct StepConstants {
     /// Per rotor, b_i times the thrust factors that do not move with the state (coaxial
     /// interference κ, battery sag), N·s².
     thrust_scale_ns2: [f64; MAX_ROTORS],
+    /// Per rotor, its spin s_i. Like the thrust scale, zero past the rotor count: a spare lane
+    /// of the rotor pass then adds nothing whatever the state holds there.
+    spin: [f64; MAX_ROTORS],
     /// Σ p_i, m: the moment arm of a force that is the same at every rotor (the K terms).
     p_sum_b_m: Vec3,
     /// The air's velocity, NED: the mean wind plus the step's turbulence gust, m/s (`wind`).
@@ -262,14 +265,20 @@ impl Model {
         // The thrust factors that do not move with the state (the ground effect does); a
         // switched-off effect contributes an exact 1.0 (`thrust_factor`).
         let battery = if e.battery_sag { 1.0 + self.battery_k_v * (vbat_v - self.battery_v_ref) } else { 1.0 };
+        // Zero past the rotor count (see `StepConstants::spin`).
         let thrust_scale_ns2 = std::array::from_fn(|i| {
+            if i >= self.rotor_count {
+                return 0.0;
+            }
             let rotor = &self.rotors[i];
             let coaxial = if e.coaxial_interference && rotor.lower { self.coaxial_kappa } else { 1.0 };
             rotor.thrust_coefficient * (coaxial * battery)
         });
+        let spin = std::array::from_fn(|i| if i < self.rotor_count { self.rotors[i].spin } else { 0.0 });
         let inv_r = 1.0 / self.rotor_radius_m;
         StepConstants {
             thrust_scale_ns2,
+            spin,
             p_sum_b_m: self.rotors().iter().map(|r| r.p_b_m).sum(),
             air_n_mps: self.wind_n_mps + gust_n_mps,
             flapping_a_1c_per_m: inv_r * -self.flapping.a_1c,
@@ -282,11 +291,12 @@ impl Model {
     /// `terms` with `R_b^e` (`r_nb`) already computed from `state.q_nb`, and what holds still over
     /// the step (the battery voltage, the turbulence gust on top of the mean wind) in `held`.
     ///
-    /// This is the inner loop of every flight, written for speed: one pass over the rotors with
-    /// the sums in local accumulators (after a pass for the ground effect's divisions), the terms
-    /// that are linear in a per-rotor quantity summed through that quantity (blade flapping, the K
-    /// terms), and the cross products written out for forces with zero components
-    /// (`p × [0, 0, −T]`, `p × [F_x, F_y, 0]`). The sums are the same as term by term, rotor by
+    /// This is the inner loop of every flight, written for speed: the rotors two at a time in
+    /// two-lane registers, the sums in local accumulators, the terms that are linear in a
+    /// per-rotor quantity summed through that quantity (blade flapping, the K terms), and the
+    /// cross products written out for forces with zero components (`p × [0, 0, −T]`,
+    /// `p × [F_x, F_y, 0]`). It is inlined into the integrator's derivative, so that the terms the
+    /// derivative sums never go through memory. The sums are the same as term by term, rotor by
     /// rotor; only the rounding of the regrouped sums differs (relative 1e-16; `physics::tests`
     /// check every term against its per-rotor formula).
     #[inline(always)]
@@ -303,7 +313,6 @@ impl Model {
         // v_p: horizontal body-frame velocity, the CG's for every rotor as the paper writes it.
         let v_p = Vec3::new(v_air.x, v_air.y, 0.0);
         let rotors = self.rotors();
-        // Every sum below runs in rotor order in a local accumulator (kept in registers).
         let zero = Vec3::zeros();
 
         // Blade flapping (eq. 32-33): the force on the body from rotor i is
@@ -317,54 +326,53 @@ impl Model {
             Vec3::new(a_1c * v_p.x + (-f.b_2 * w.x + f.b_1 * w.y), a_1c * v_p.y + (f.b_1 * w.x - f.b_2 * w.y), 0.0);
         let flapping_mirrored = Vec3::new(a_1s * v_p.y, -a_1s * v_p.x, 0.0);
 
-        // One pass over the rotors: thrust (eq. 20, 42-43), its moment (eq. 21), the reaction
-        // torque (eq. 23), Σ s_i ω_i (eq. 27) and the sums blade flapping needs. T_i / ω_i is
-        // computed as b_i·ω_i so that a stopped rotor gives 0 (docs/model.md); of the thrust
-        // factors only the ground effect moves with the state.
+        // The rotor pass: thrust (eq. 20, 42-43), its moment (eq. 21), the reaction torque
+        // (eq. 23) and Σ s_i ω_i (eq. 27); then, from the pass's T_i/ω_i, the sums blade flapping
+        // needs. T_i/ω_i is computed as b_i·ω_i so that a stopped rotor gives 0 (docs/model.md);
+        // of the thrust factors only the ground effect moves with the state.
+        //
+        // The rotors go two at a time, one in each lane of a two-lane register (SSE2, NEON): each
+        // sum is kept per lane, and the lanes are added at the end. Past the rotor count the
+        // thrust scale and the spin are zero, so a lane without a rotor adds exact zeros.
         let down_b = r_nb.row(2).transpose();
-        // The rotors two at a time, one in each lane of a two-lane register (SSE2, NEON): each sum
-        // is kept per lane, and the lanes are added at the end. Past the rotor count a rotor has
-        // zero coefficients, speed and thrust scale, so a lane without a rotor adds exact zeros.
         let zero2 = f64x2::ZERO;
         let (mut thrust_z, mut thrust_tau_x, mut thrust_tau_y, mut reaction_z) = (zero2, zero2, zero2, zero2);
         let mut spin_sum = zero2;
         let pairs = rotors.len().div_ceil(2);
-        // T_i/ω_i of each pair, for blade flapping's pass.
         let mut per_speeds = [zero2; MAX_ROTORS / 2];
         for (pair, per_speed_out) in per_speeds[..pairs].iter_mut().enumerate() {
-            let (i, j) = (2 * pair, 2 * pair + 1);
-            let (a, b) = (&self.rotors[i], &self.rotors[j]);
-            let lanes = |f: fn(&Rotor) -> f64| f64x2::new([f(a), f(b)]);
-            let (p_x, p_y, spin) = (lanes(|r| r.p_b_m.x), lanes(|r| r.p_b_m.y), lanes(|r| r.spin));
-            let speed = f64x2::new([rotor_speed_radps[i], rotor_speed_radps[j]]);
-            let mut per_speed = f64x2::new([held.thrust_scale_ns2[i], held.thrust_scale_ns2[j]]) * speed;
+            let rotor = RotorPair::new(&self.rotors, pair);
+            let spin = lanes_of(&held.spin, pair);
+            let speed = lanes_of(rotor_speed_radps, pair);
+            let mut per_speed = lanes_of(&held.thrust_scale_ns2, pair) * speed;
             if e.ground_effect {
                 let height_m = -(f64x2::splat(state.p_n_m.z)
-                    + p_x * down_b.x
-                    + p_y * down_b.y
-                    + lanes(|r| r.p_b_m.z) * down_b.z);
+                    + rotor.p_x * down_b.x
+                    + rotor.p_y * down_b.y
+                    + rotor.p_z * down_b.z);
                 per_speed *= ground_effect_factors(self.rotor_radius_m, height_m);
             }
             *per_speed_out = per_speed;
             let thrust = per_speed * speed;
             // f_i = [0, 0, −T_i]; p_i × f_i = [−p_y·T_i, p_x·T_i, 0].
             thrust_z -= thrust;
-            thrust_tau_x -= p_y * thrust;
-            thrust_tau_y += p_x * thrust;
+            thrust_tau_x -= rotor.p_y * thrust;
+            thrust_tau_y += rotor.p_x * thrust;
             // eq. 23, consistent form: counter-clockwise rotors (s = −1) push +z.
-            reaction_z -= spin * lanes(|r| r.torque_coefficient) * speed * speed;
+            reaction_z -= spin * rotor.torque_coefficient * speed * speed;
             spin_sum += spin * speed;
         }
+        // Blade flapping's sums in a pass of their own: with thrust's in one pass, the
+        // accumulators outnumber the registers.
         let (mut per_speed_sum, mut spin_per_speed_sum) = (zero2, zero2);
         let (mut moment_sum, mut spin_moment_sum) = ([zero2; 3], [zero2; 3]);
         if e.blade_flapping {
             for (pair, &per_speed) in per_speeds[..pairs].iter().enumerate() {
-                let (a, b) = (&self.rotors[2 * pair], &self.rotors[2 * pair + 1]);
-                let lanes = |f: fn(&Rotor) -> f64| f64x2::new([f(a), f(b)]);
-                let spin_per_speed = lanes(|r| r.spin) * per_speed;
+                let rotor = RotorPair::new(&self.rotors, pair);
+                let spin_per_speed = lanes_of(&held.spin, pair) * per_speed;
                 per_speed_sum += per_speed;
                 spin_per_speed_sum += spin_per_speed;
-                for (k, p_k) in [lanes(|r| r.p_b_m.x), lanes(|r| r.p_b_m.y), lanes(|r| r.p_b_m.z)].into_iter().enumerate() {
+                for (k, p_k) in [rotor.p_x, rotor.p_y, rotor.p_z].into_iter().enumerate() {
                     moment_sum[k] += per_speed * p_k;
                     spin_moment_sum[k] += spin_per_speed * p_k;
                 }
@@ -519,6 +527,35 @@ impl Model {
     pub fn shaft_power_w(&self, rotor_speed_radps: &[f64; MAX_ROTORS]) -> f64 {
         self.rotors().iter().zip(rotor_speed_radps).map(|(r, w)| r.torque_coefficient * w.abs().powi(3)).sum()
     }
+}
+
+/// The geometry and torque coefficient of rotors `2k` and `2k + 1` side by side, one in each lane
+/// (the rotor pass of `terms_with`; the spin comes from `StepConstants::spin`).
+struct RotorPair {
+    p_x: f64x2,
+    p_y: f64x2,
+    p_z: f64x2,
+    torque_coefficient: f64x2,
+}
+
+impl RotorPair {
+    #[inline(always)]
+    fn new(rotors: &[Rotor; MAX_ROTORS], pair: usize) -> Self {
+        let (a, b) = (&rotors[2 * pair], &rotors[2 * pair + 1]);
+        let lanes = |f: fn(&Rotor) -> f64| f64x2::new([f(a), f(b)]);
+        RotorPair {
+            p_x: lanes(|r| r.p_b_m.x),
+            p_y: lanes(|r| r.p_b_m.y),
+            p_z: lanes(|r| r.p_b_m.z),
+            torque_coefficient: lanes(|r| r.torque_coefficient),
+        }
+    }
+}
+
+/// Entries `2k` and `2k + 1` of a per-rotor array, one in each lane.
+#[inline(always)]
+fn lanes_of(values: &[f64; MAX_ROTORS], pair: usize) -> f64x2 {
+    f64x2::new([values[2 * pair], values[2 * pair + 1]])
 }
 
 /// `p × f` for a force with no z component: `[−p_z·f_y, p_z·f_x, p_x·f_y − p_y·f_x]`, the same

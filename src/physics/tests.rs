@@ -534,15 +534,28 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
     #[test]
-    fn terms_equal_their_rotor_by_rotor_formulas((state, _cmd) in arb_state(), fast_drag in any::<bool>(), one_rotor_off in 0..9usize) {
+    fn terms_equal_their_rotor_by_rotor_formulas(
+        (state, _cmd) in arb_state(),
+        fast_drag in any::<bool>(),
+        one_rotor_off in 0..9usize,
+        rotor_count in 5..=8usize,
+        ground_height_m in prop::option::of(-0.1..1.5f64),
+    ) {
         let mut model = falcon_all_effects();
         model.wind_n_mps = Vec3::new(3.0, -2.0, 0.5);
         if fast_drag {
             model.k_translational_2 = 1e-5;
         }
+        // Fewer rotors in use than the airframe has, odd counts too (the rotor pass takes two at
+        // a time); the state keeps its speeds past the count, which must not count.
+        model.rotor_count = rotor_count;
         let mut state = state;
         if one_rotor_off < 8 {
             state.rotor_speed_radps[one_rotor_off] = 0.0;
+        }
+        // Near the ground, the ground effect's every branch: rotors above, at and below r/4.
+        if let Some(height_m) = ground_height_m {
+            state.p_n_m.z = -height_m;
         }
         let fast = model.terms(&state, &state.rotor_speed_radps, 15.0);
         let reference = terms_rotor_by_rotor(&model, &state, 15.0);
