@@ -192,9 +192,6 @@ pub(crate) struct StepConstants {
     /// Per rotor, b_i times the thrust factors that do not move with the state (coaxial
     /// interference κ, battery sag), N·s².
     thrust_scale_ns2: [f64; MAX_ROTORS],
-    /// Per rotor, its spin s_i. Like the thrust scale, zero past the rotor count: a spare lane
-    /// of the rotor pass then adds nothing whatever the state holds there.
-    spin: [f64; MAX_ROTORS],
     /// Σ p_i, m: the moment arm of a force that is the same at every rotor (the K terms).
     p_sum_b_m: Vec3,
     /// The air's velocity, NED: the mean wind plus the step's turbulence gust, m/s (`wind`).
@@ -265,20 +262,14 @@ impl Model {
         // The thrust factors that do not move with the state (the ground effect does); a
         // switched-off effect contributes an exact 1.0 (`thrust_factor`).
         let battery = if e.battery_sag { 1.0 + self.battery_k_v * (vbat_v - self.battery_v_ref) } else { 1.0 };
-        // Zero past the rotor count (see `StepConstants::spin`).
         let thrust_scale_ns2 = std::array::from_fn(|i| {
-            if i >= self.rotor_count {
-                return 0.0;
-            }
             let rotor = &self.rotors[i];
             let coaxial = if e.coaxial_interference && rotor.lower { self.coaxial_kappa } else { 1.0 };
             rotor.thrust_coefficient * (coaxial * battery)
         });
-        let spin = std::array::from_fn(|i| if i < self.rotor_count { self.rotors[i].spin } else { 0.0 });
         let inv_r = 1.0 / self.rotor_radius_m;
         StepConstants {
             thrust_scale_ns2,
-            spin,
             p_sum_b_m: self.rotors().iter().map(|r| r.p_b_m).sum(),
             air_n_mps: self.wind_n_mps + gust_n_mps,
             flapping_a_1c_per_m: inv_r * -self.flapping.a_1c,
@@ -332,8 +323,9 @@ impl Model {
         // of the thrust factors only the ground effect moves with the state.
         //
         // The rotors go two at a time, one in each lane of a two-lane register (SSE2, NEON): each
-        // sum is kept per lane, and the lanes are added at the end. Past the rotor count the
-        // thrust scale and the spin are zero, so a lane without a rotor adds exact zeros.
+        // sum is kept per lane, and the lanes are added at the end. With an odd rotor count the
+        // last pair's second lane holds no rotor: its speed is taken as zero, and it adds exact
+        // zeros whatever the state holds past the count.
         let down_b = r_nb.row(2).transpose();
         let zero2 = f64x2::ZERO;
         let (mut thrust_z, mut thrust_tau_x, mut thrust_tau_y, mut reaction_z) = (zero2, zero2, zero2, zero2);
@@ -342,8 +334,10 @@ impl Model {
         let mut per_speeds = [zero2; MAX_ROTORS / 2];
         for (pair, per_speed_out) in per_speeds[..pairs].iter_mut().enumerate() {
             let rotor = RotorPair::new(&self.rotors, pair);
-            let spin = lanes_of(&held.spin, pair);
-            let speed = lanes_of(rotor_speed_radps, pair);
+            let mut speed = lanes_of(rotor_speed_radps, pair);
+            if 2 * pair + 1 == rotors.len() {
+                speed = f64x2::new([rotor_speed_radps[2 * pair], 0.0]);
+            }
             let mut per_speed = lanes_of(&held.thrust_scale_ns2, pair) * speed;
             if e.ground_effect {
                 let height_m = -(f64x2::splat(state.p_n_m.z)
@@ -359,8 +353,8 @@ impl Model {
             thrust_tau_x -= rotor.p_y * thrust;
             thrust_tau_y += rotor.p_x * thrust;
             // eq. 23, consistent form: counter-clockwise rotors (s = −1) push +z.
-            reaction_z -= spin * rotor.torque_coefficient * speed * speed;
-            spin_sum += spin * speed;
+            reaction_z -= rotor.spin * rotor.torque_coefficient * speed * speed;
+            spin_sum += rotor.spin * speed;
         }
         // Blade flapping's sums in a pass of their own: with thrust's in one pass, the
         // accumulators outnumber the registers.
@@ -369,7 +363,7 @@ impl Model {
         if e.blade_flapping {
             for (pair, &per_speed) in per_speeds[..pairs].iter().enumerate() {
                 let rotor = RotorPair::new(&self.rotors, pair);
-                let spin_per_speed = lanes_of(&held.spin, pair) * per_speed;
+                let spin_per_speed = rotor.spin * per_speed;
                 per_speed_sum += per_speed;
                 spin_per_speed_sum += spin_per_speed;
                 for (k, p_k) in [rotor.p_x, rotor.p_y, rotor.p_z].into_iter().enumerate() {
@@ -529,12 +523,12 @@ impl Model {
     }
 }
 
-/// The geometry and torque coefficient of rotors `2k` and `2k + 1` side by side, one in each lane
-/// (the rotor pass of `terms_with`; the spin comes from `StepConstants::spin`).
+/// Rotors `2k` and `2k + 1` side by side, one in each lane (the rotor pass of `terms_with`).
 struct RotorPair {
     p_x: f64x2,
     p_y: f64x2,
     p_z: f64x2,
+    spin: f64x2,
     torque_coefficient: f64x2,
 }
 
@@ -547,6 +541,7 @@ impl RotorPair {
             p_x: lanes(|r| r.p_b_m.x),
             p_y: lanes(|r| r.p_b_m.y),
             p_z: lanes(|r| r.p_b_m.z),
+            spin: lanes(|r| r.spin),
             torque_coefficient: lanes(|r| r.torque_coefficient),
         }
     }
