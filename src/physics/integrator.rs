@@ -45,8 +45,8 @@ fn derivative(model: &Model, held: &StepConstants, state: &State, target_radps: 
     let q_dot_v = (q.w * w + q_v.cross(&w)) * 0.5;
     let q_dot = Vector4::new(q_dot_v.x, q_dot_v.y, q_dot_v.z, -0.5 * q_v.dot(&w));
     // First-order lag toward the clamped command (`Model::rotor_acceleration`, with the division
-    // by τ_m a product with 1/τ_m). Past the rotor count command and speed are zero, and so is
-    // the derivative: every lane is computed (branch-free).
+    // by τ_m a product with 1/τ_m). Every lane is computed (branch-free): past the rotor count
+    // the command is zero, and so is the state's speed (`State::rotor_speed_radps`).
     let rotor_dot = if model.effects.motor_lag {
         let rate_per_s = held.inverse_motor_time_constant_per_s;
         std::array::from_fn(|i| (target_radps[i] - state.rotor_speed_radps[i]) * rate_per_s)

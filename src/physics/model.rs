@@ -340,10 +340,8 @@ impl Model {
             }
             let mut per_speed = lanes_of(&held.thrust_scale_ns2, pair) * speed;
             if e.ground_effect {
-                let height_m = -(f64x2::splat(state.p_n_m.z)
-                    + rotor.p_x * down_b.x
-                    + rotor.p_y * down_b.y
-                    + rotor.p_z * down_b.z);
+                let height_m =
+                    -(f64x2::splat(state.p_n_m.z) + rotor.p_x * down_b.x + rotor.p_y * down_b.y + rotor.p_z * down_b.z);
                 per_speed *= ground_effect_factors(self.rotor_radius_m, height_m);
             }
             *per_speed_out = per_speed;
@@ -559,19 +557,23 @@ fn cross_horizontal(p: &Vec3, f: &Vec3) -> Vec3 {
     Vec3::new(-(p.z * f.y), p.z * f.x, p.x * f.y - p.y * f.x)
 }
 
-/// [`ground_effect_factor`] for two rotors at once.
-fn ground_effect_factors(rotor_radius_m: f64, rotor_height_m: f64x2) -> f64x2 {
-    let cap = f64x2::splat(1.5);
+/// The most the ground effect multiplies a rotor's thrust by.
+const GROUND_EFFECT_CAP: f64 = 1.5;
+
+/// [`ground_effect_factor`] for two rotors at once, the same numbers lane by lane (NaN included:
+/// `min` takes the other lane, as `f64::min` does).
+pub(crate) fn ground_effect_factors(rotor_radius_m: f64, rotor_height_m: f64x2) -> f64x2 {
+    let cap = f64x2::splat(GROUND_EFFECT_CAP);
     let quarter_radius_m = f64x2::splat(0.25 * rotor_radius_m);
     let height_sq = rotor_height_m * rotor_height_m;
-    let factor = (height_sq / (height_sq - quarter_radius_m * quarter_radius_m)).fast_min(cap);
+    let factor = (height_sq / (height_sq - quarter_radius_m * quarter_radius_m)).min(cap);
     rotor_height_m.cmp_le(quarter_radius_m).blend(cap, factor)
 }
 
 /// Ground-effect thrust gain `min(1/(1 − (r/(4·z_r))²), 1.5)`, 1.5 where undefined (z_r ≤ r/4)
 /// (Cheeseman & Bennett 1955).
 pub fn ground_effect_factor(rotor_radius_m: f64, rotor_height_m: f64) -> f64 {
-    const CAP: f64 = 1.5;
+    const CAP: f64 = GROUND_EFFECT_CAP;
     let quarter_radius_m = 0.25 * rotor_radius_m;
     if rotor_height_m <= quarter_radius_m {
         return CAP;

@@ -1,7 +1,7 @@
 //! Physics tests: hover, signs, the transport term, free fall, term-by-term switches, determinism,
 //! and property tests of the invariants.
 
-use super::model::ground_effect_factor;
+use super::model::{ground_effect_factor, ground_effect_factors};
 use super::*;
 use crate::airframe::Airframe;
 use crate::math::{euler_rpy, quat_from_rpy, Vec3};
@@ -371,6 +371,19 @@ fn disabling_an_effect_removes_exactly_its_terms() {
     let with = windy.linear_acceleration(&state, &all);
     let without = no_coriolis.linear_acceleration(&state, &all);
     assert!((with - without + state.w_b_radps.cross(&state.v_b_mps)).norm() < 1e-12);
+}
+
+#[test]
+fn the_two_lane_ground_effect_is_the_scalar_one_bit_for_bit() {
+    let r = falcon().rotor_radius_m;
+    let q = r / 4.0;
+    let heights = [-1.0, -0.0, 0.0, q / 2.0, q, q * (1.0 + 1e-15), 1.2 * q, r, 3.0 * r, 100.0, 1e200, f64::NAN];
+    for pair in heights.chunks(2) {
+        let lanes = ground_effect_factors(r, wide::f64x2::new([pair[0], pair[1]])).to_array();
+        for (height, factor) in pair.iter().zip(lanes) {
+            assert_eq!(factor.to_bits(), ground_effect_factor(r, *height).to_bits(), "at {height} m");
+        }
+    }
 }
 
 #[test]
