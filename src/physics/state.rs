@@ -6,22 +6,28 @@ use crate::math::{Quat, Vec3};
 
 /// The full physical state. Position and attitude in the earth frame (NED), velocities in the body
 /// frame (FRD), as the paper's equations are written.
+///
+/// The field order is for the integrator: with the scalars between the vectors, every vector
+/// starts on a 16-byte boundary, so the two-lane writes of an RK4 stage's state are the same
+/// pairs its reads take (`[ω_0, ω_1]`, `[v_x, v_y]`, ...). A read that straddles two writes
+/// cannot take its value from them while they are in flight, and waits for them.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
 pub struct State {
-    /// Simulated time, s.
-    pub t_s: f64,
-    /// CG position, NED, m (above ground: z < 0).
-    pub p_n_m: Vec3,
-    /// CG velocity in the body frame, m/s.
-    pub v_b_mps: Vec3,
     /// Attitude: rotates body vectors into NED.
     pub q_nb: Quat,
-    /// Body angular rate (p, q, r), rad/s.
-    pub w_b_radps: Vec3,
     /// Actual (lagged) rotor speeds, rad/s; entries past the rotor count are zero.
     pub rotor_speed_radps: [f64; MAX_ROTORS],
+    /// CG velocity in the body frame, m/s.
+    pub v_b_mps: Vec3,
+    /// Simulated time, s.
+    pub t_s: f64,
+    /// Body angular rate (p, q, r), rad/s.
+    pub w_b_radps: Vec3,
     /// Resting on the landing gear (the contact constraint holds the body).
     pub on_ground: bool,
+    /// CG position, NED, m (above ground: z < 0).
+    pub p_n_m: Vec3,
 }
 
 impl State {
