@@ -560,25 +560,19 @@ fn cross_horizontal(p: &Vec3, f: &Vec3) -> Vec3 {
 /// The most the ground effect multiplies a rotor's thrust by.
 const GROUND_EFFECT_CAP: f64 = 1.5;
 
-/// [`ground_effect_factor`] for two rotors at once, the same numbers lane by lane (NaN included:
-/// `min` takes the other lane, as `f64::min` does).
+/// [`ground_effect_factor`] for two rotors at once, one in each lane.
 pub(crate) fn ground_effect_factors(rotor_radius_m: f64, rotor_height_m: f64x2) -> f64x2 {
     let cap = f64x2::splat(GROUND_EFFECT_CAP);
     let quarter_radius_m = f64x2::splat(0.25 * rotor_radius_m);
+    // 1/(1 − (r/(4z))²) written as z²/(z² − (r/4)²): one division instead of two. (`min` takes
+    // the other lane where one is NaN, as `f64::min` does.)
     let height_sq = rotor_height_m * rotor_height_m;
     let factor = (height_sq / (height_sq - quarter_radius_m * quarter_radius_m)).min(cap);
     rotor_height_m.cmp_le(quarter_radius_m).blend(cap, factor)
 }
 
 /// Ground-effect thrust gain `min(1/(1 − (r/(4·z_r))²), 1.5)`, 1.5 where undefined (z_r ≤ r/4)
-/// (Cheeseman & Bennett 1955).
+/// (Cheeseman & Bennett 1955): [`ground_effect_factors`] for one rotor.
 pub fn ground_effect_factor(rotor_radius_m: f64, rotor_height_m: f64) -> f64 {
-    const CAP: f64 = GROUND_EFFECT_CAP;
-    let quarter_radius_m = 0.25 * rotor_radius_m;
-    if rotor_height_m <= quarter_radius_m {
-        return CAP;
-    }
-    // 1/(1 − (r/(4z))²) written as z²/(z² − (r/4)²): one division instead of two.
-    let height_sq = rotor_height_m * rotor_height_m;
-    (height_sq / (height_sq - quarter_radius_m * quarter_radius_m)).min(CAP)
+    ground_effect_factors(rotor_radius_m, f64x2::splat(rotor_height_m)).as_array_ref()[0]
 }

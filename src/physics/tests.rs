@@ -374,7 +374,8 @@ fn disabling_an_effect_removes_exactly_its_terms() {
 }
 
 #[test]
-fn the_two_lane_ground_effect_is_the_scalar_one_bit_for_bit() {
+fn each_lane_of_the_ground_effect_is_its_own_rotors_alone() {
+    // Paired with any other height, a rotor's factor is the one it has alone, bit for bit.
     let r = falcon().rotor_radius_m;
     let q = r / 4.0;
     let heights = [-1.0, -0.0, 0.0, q / 2.0, q, q * (1.0 + 1e-15), 1.2 * q, r, 3.0 * r, 100.0, 1e200, f64::NAN];
